@@ -1,0 +1,393 @@
+"""Energy forms: the shell energy, nodal loads and springs.  Forms add with ``+``.
+
+Every form works on positions ``x`` of shape (N, 3) and provides
+
+* ``energy(x)`` (float), ``gradient(x)`` ((N, 3)), ``hessian(x)`` (scipy CSR, 3N x 3N,
+  vertex-major DOFs ``3 i + c``, symmetric; ``None`` for a form that is linear in x);
+* ``evaluate(x, order)`` returning ``(energy, gradient or None, hessian or None)`` in one pass,
+  which the solvers use.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import ConstraintError, MaterialError
+from .materials import Material
+from .mesh.shell_mesh import ShellMesh
+from .shell_kernel import shell_kernel
+from .sparsity import HessianPattern
+
+_EMPTY2 = np.empty((0, 2))
+_EMPTY3 = np.empty((0, 3))
+
+
+def _check_positions(x, n_vertices: int) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    if x.shape != (n_vertices, 3):
+        if x.size == 3 * n_vertices:
+            x = x.reshape(n_vertices, 3)
+        else:
+            raise ValueError(f"positions must have shape ({n_vertices}, 3); got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        bad = np.nonzero(~np.isfinite(x).all(axis=1))[0]
+        raise ValueError(f"positions are not finite at vertices {bad[:10].tolist()}")
+    return np.ascontiguousarray(x)
+
+
+def _check_nodes(nodes, n_vertices: int) -> np.ndarray:
+    nodes = np.unique(np.asarray(nodes, dtype=np.int64).ravel())
+    if nodes.size == 0:
+        raise ConstraintError("empty node set")
+    if nodes.min() < 0 or nodes.max() >= n_vertices:
+        bad = nodes[(nodes < 0) | (nodes >= n_vertices)]
+        raise ConstraintError(f"node indices {bad[:10].tolist()} do not exist (mesh has {n_vertices} vertices)")
+    return nodes
+
+
+class Form:
+    """Base class of energy forms; subclasses implement ``evaluate``."""
+
+    n_vertices: int
+
+    def evaluate(self, x: np.ndarray, order: int = 2):
+        """Return ``(energy, gradient, hessian)``; entries beyond ``order`` are ``None``."""
+        raise NotImplementedError
+
+    def energy(self, x) -> float:
+        return self.evaluate(x, 0)[0]
+
+    def gradient(self, x) -> np.ndarray:
+        return self.evaluate(x, 1)[1]
+
+    def hessian(self, x) -> sp.csr_matrix | None:
+        return self.evaluate(x, 2)[2]
+
+    def external_force(self) -> np.ndarray:
+        """(N, 3) dead load part of the form (zero unless it is a load)."""
+        return np.zeros((self.n_vertices, 3))
+
+    def __add__(self, other: "Form") -> "FormSum":
+        return FormSum([self, other])
+
+    def __radd__(self, other):
+        if other == 0:  # allows sum([...])
+            return self
+        return NotImplemented
+
+
+class FormSum(Form):
+    """Sum of forms on the same vertex set."""
+
+    def __init__(self, forms):
+        flat = []
+        for form in forms:
+            flat.extend(form.forms if isinstance(form, FormSum) else [form])
+        sizes = {f.n_vertices for f in flat}
+        if len(sizes) != 1:
+            raise ValueError(f"forms act on different vertex counts: {sorted(sizes)}")
+        self.forms = flat
+        self.n_vertices = sizes.pop()
+
+    def evaluate(self, x, order=2):
+        x = _check_positions(x, self.n_vertices)
+        energy, grad, hess = 0.0, None, None
+        for form in self.forms:
+            e, g, h = form.evaluate(x, order)
+            energy += e
+            if order >= 1:
+                grad = g if grad is None else grad + g
+            if order >= 2 and h is not None:
+                hess = h if hess is None else hess + h
+        if order >= 2 and hess is None:
+            hess = sp.csr_matrix((3 * self.n_vertices, 3 * self.n_vertices))
+        return energy, grad, hess
+
+    def external_force(self):
+        return sum(f.external_force() for f in self.forms)
+
+    def find(self, kind):
+        """The first member form that is an instance of ``kind``."""
+        for form in self.forms:
+            if isinstance(form, kind):
+                return form
+        raise LookupError(f"no {kind.__name__} in this sum of forms")
+
+
+class ShellEnergy(Form):
+    """Discrete Koiter shell energy (spec eqs. 2.4-2.11, A.1-A.4).
+
+    ``E = sum_e A_e rho_e (t_e W_s(g_e) + t_e^3/12 W_b(h~_e))`` with
+    ``g = A^-1 a`` and ``h~ = A^-1 (b - b*)``; ``b`` is built from unit-bisector
+    mid-edge normals (boundary edge: the face's own normal).
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+        Reference configuration (rest state ``mesh.X``).
+    material : Material
+        E, nu and the default thickness.
+    thickness : (F,) array, optional
+        Per-face thickness overriding ``material.thickness``.
+    density : (F,) array, optional
+        Per-face energy factor rho_e (topology optimization), default 1.
+    bstar : (F, 3) or (F, 2, 2) array, optional
+        Spontaneous second fundamental form in each face's covariant basis
+        (E1, E2); default the reference ``b_bar`` (a passive shell).
+
+    Sign convention: ``b = -e_a . dn/dxi_b`` with the face normal
+    ``(e1 x e2)/|e1 x e2|``; a sphere with outward normals has principal
+    curvatures ``-1/R``: curvature is positive where the surface bends toward
+    its normal.
+    """
+
+    def __init__(self, mesh: ShellMesh, material: Material, thickness=None, density=None, bstar=None):
+        if not isinstance(mesh, ShellMesh):
+            raise TypeError("mesh must be a ShellMesh")
+        if not isinstance(material, Material):
+            raise TypeError("material must be a Material")
+        self.mesh = mesh
+        self.material = material
+        self.n_vertices = mesh.n_vertices
+        F = mesh.n_faces
+        X = mesh.X
+        E1 = X[mesh.faces[:, 1]] - X[mesh.faces[:, 0]]
+        E2 = X[mesh.faces[:, 2]] - X[mesh.faces[:, 0]]
+        A11 = np.einsum("ij,ij->i", E1, E1)
+        A12 = np.einsum("ij,ij->i", E1, E2)
+        A22 = np.einsum("ij,ij->i", E2, E2)
+        det_A = A11 * A22 - A12**2
+        self.reference_metric = np.column_stack([A11, A12, A22])
+        self.ainv = np.ascontiguousarray(np.column_stack([A22, -A12, A11]) / det_A[:, None])
+        self.log_det_A = np.log(det_A)
+        self.face_area = 0.5 * np.sqrt(det_A)
+        self.thickness = self._face_array(thickness, material.thickness, "thickness")
+        self.density = self._face_array(density, 1.0, "density", allow_zero=True)
+        self._stencils = np.column_stack([mesh.faces, mesh.opposite_vertex])
+        self._pattern: HessianPattern | None = None
+        self.update_weights()
+        self.reference_b = self.second_fundamental_form(X)
+        self.bstar = self.reference_b if bstar is None else self._as_b3(bstar, F)
+
+    # ------------------------------------------------------------ parameters
+    def _face_array(self, values, default, name, allow_zero=False):
+        F = self.mesh.n_faces
+        if values is None:
+            return np.full(F, float(default))
+        values = np.broadcast_to(np.asarray(values, dtype=np.float64), (F,)).copy()
+        bad = ~np.isfinite(values) | ((values < 0) if allow_zero else (values <= 0))
+        if bad.any():
+            raise MaterialError(f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite; "
+                                f"bad at faces {np.nonzero(bad)[0][:10].tolist()}")
+        return values
+
+    @staticmethod
+    def _as_b3(b, F):
+        b = np.asarray(b, dtype=np.float64)
+        if b.shape == (F, 2, 2):
+            b = np.column_stack([b[:, 0, 0], 0.5 * (b[:, 0, 1] + b[:, 1, 0]), b[:, 1, 1]])
+        if b.shape != (F, 3):
+            raise ValueError(f"bstar must have shape ({F}, 3) or ({F}, 2, 2); got {b.shape}")
+        if not np.all(np.isfinite(b)):
+            raise ValueError("bstar is not finite")
+        return np.ascontiguousarray(b)
+
+    def update_weights(self):
+        """Recompute the face weights after changing ``thickness`` or ``density`` in place."""
+        t = self.thickness
+        self._k_stretch = self.face_area * t * self.density
+        self._k_bend = self.face_area * t**3 / 12.0 * self.density
+
+    def set_bstar(self, bstar):
+        """Set the spontaneous second fundamental form, (F, 3) or (F, 2, 2)."""
+        self.bstar = self._as_b3(bstar, self.mesh.n_faces)
+
+    @property
+    def pattern(self) -> HessianPattern:
+        """Hessian sparsity pattern and scatter map (built on first use, then reused)."""
+        if self._pattern is None:
+            self._pattern = HessianPattern.from_stencils(self._stencils, self.n_vertices)
+        return self._pattern
+
+    # -------------------------------------------------------------- kernels
+    def _run(self, x, mode, face_energy=_EMPTY2, b_out=_EMPTY3, bstar=None):
+        x = _check_positions(x, self.n_vertices)
+        grad = np.zeros((self.n_vertices, 3)) if mode >= 1 else _EMPTY3
+        if mode >= 2:
+            pattern = self.pattern
+            data = np.zeros(pattern.nnz)
+            block_pos, row_stride = pattern.block_pos, pattern.row_stride
+        else:
+            data = np.empty(0)
+            block_pos = np.empty((0, 6, 6), dtype=np.int64)
+            row_stride = np.empty(0, dtype=np.int64)
+        mat = self.material
+        es, eb = shell_kernel(
+            x, self.mesh.faces, self.mesh.opposite_vertex, self.ainv, self.log_det_A,
+            self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend, mat.mu, mat.lam, mode,
+            grad, data, block_pos, row_stride, face_energy, b_out,
+        )
+        hess = self.pattern.matrix(data) if mode >= 2 else None
+        return es, eb, (grad if mode >= 1 else None), hess
+
+    def evaluate(self, x, order=2):
+        es, eb, grad, hess = self._run(x, order)
+        return es + eb, grad, hess
+
+    # -------------------------------------------------------- read-outs
+    def energy_parts(self, x) -> tuple[float, float]:
+        """(stretching, bending) energies at x."""
+        es, eb, _, _ = self._run(x, 0)
+        return es, eb
+
+    def stretching_energy(self, x) -> float:
+        return self.energy_parts(x)[0]
+
+    def bending_energy(self, x) -> float:
+        return self.energy_parts(x)[1]
+
+    def face_energies(self, x) -> np.ndarray:
+        """(F, 2) per-face (stretching, bending) energies."""
+        out = np.zeros((self.mesh.n_faces, 2))
+        self._run(x, 0, face_energy=out)
+        return out
+
+    def second_fundamental_form(self, x) -> np.ndarray:
+        """(F, 3) discrete second fundamental form (b11, b12, b22) in each face's basis."""
+        out = np.zeros((self.mesh.n_faces, 3))
+        zeros = np.zeros((self.mesh.n_faces, 3))
+        self._run(x, 0, b_out=out, bstar=zeros)
+        return out
+
+    def metric(self, x) -> np.ndarray:
+        """(F, 3) current first fundamental form (a11, a12, a22)."""
+        x = _check_positions(x, self.n_vertices)
+        f = self.mesh.faces
+        e1, e2 = x[f[:, 1]] - x[f[:, 0]], x[f[:, 2]] - x[f[:, 0]]
+        return np.column_stack([np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e1, e2),
+                                np.einsum("ij,ij->i", e2, e2)])
+
+    def _mixed(self, m3):
+        """A^-1 m as (F, 2, 2) mixed tensors for 3-entry symmetric m."""
+        return _sym(self.ainv) @ _sym(m3)
+
+    def stretch_tensors(self, x) -> np.ndarray:
+        """(F, 2, 2) discrete stretch ``g = A^-1 a`` (identity at rest)."""
+        return self._mixed(self.metric(x))
+
+    def curvature_tensors(self, x, relative: bool = False) -> np.ndarray:
+        """(F, 2, 2) curvature ``h = A^-1 b`` (or ``h~ = A^-1 (b - b*)`` when ``relative``)."""
+        b = self.second_fundamental_form(x)
+        return self._mixed(b - self.bstar if relative else b)
+
+    def principal_curvatures(self, x) -> np.ndarray:
+        """(F, 2) principal curvatures of the current surface, eigenvalues of ``a^-1 b``, ascending."""
+        a_inv = np.linalg.inv(_sym(self.metric(x)))
+        return np.sort(np.linalg.eigvals(a_inv @ _sym(self.second_fundamental_form(x))).real, axis=1)
+
+
+def _sym(m3):
+    out = np.empty((len(m3), 2, 2))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = m3[:, 0], m3[:, 1], m3[:, 1], m3[:, 2]
+    return out
+
+
+class NodalLoad(Form):
+    """Dead nodal forces: energy ``-sum_i f_i . x_i``.
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+    nodes : array of int
+        Loaded vertices.
+    force : (3,) or (k, 3)
+        Force per node (same for all, or one row per node).
+    """
+
+    def __init__(self, mesh: ShellMesh, nodes, force):
+        self.n_vertices = mesh.n_vertices
+        nodes = np.asarray(nodes, dtype=np.int64).ravel()
+        _check_nodes(nodes, self.n_vertices)
+        force = np.broadcast_to(np.asarray(force, dtype=np.float64), (len(nodes), 3))
+        if not np.all(np.isfinite(force)):
+            raise ValueError("load is not finite")
+        self.forces = np.zeros((self.n_vertices, 3))
+        np.add.at(self.forces, nodes, force)
+
+    @classmethod
+    def total(cls, mesh: ShellMesh, nodes, total_force, weights: str = "uniform") -> "NodalLoad":
+        """Spread ``total_force`` (3,) over ``nodes``: evenly, or by lumped vertex area (``"area"``)."""
+        nodes = _check_nodes(nodes, mesh.n_vertices)
+        if weights == "uniform":
+            w = np.ones(len(nodes))
+        elif weights == "area":
+            lumped = np.zeros(mesh.n_vertices)
+            np.add.at(lumped, mesh.faces.ravel(), np.repeat(mesh.face_areas() / 3.0, 3))
+            w = lumped[nodes]
+        else:
+            raise ValueError(f"weights must be 'uniform' or 'area'; got {weights!r}")
+        w = w / w.sum()
+        return cls(mesh, nodes, w[:, None] * np.asarray(total_force, dtype=np.float64)[None, :])
+
+    @classmethod
+    def couple(cls, mesh: ShellMesh, row_a, row_b, moment) -> "NodalLoad":
+        """Pure moment ``moment`` (3,) as a force couple on two rows of nodes.
+
+        Each node of ``row_a`` carries ``+f / len(row_a)`` and each node of
+        ``row_b`` carries ``-f / len(row_b)``, with ``f = (M x d) / |d|^2`` and
+        ``d`` the vector between the row centroids (reference positions).  The
+        net force is zero; the moment is exactly ``M`` when ``M`` is
+        perpendicular to ``d``.
+        """
+        row_a = _check_nodes(row_a, mesh.n_vertices)
+        row_b = _check_nodes(row_b, mesh.n_vertices)
+        M = np.asarray(moment, dtype=np.float64)
+        d = mesh.X[row_a].mean(axis=0) - mesh.X[row_b].mean(axis=0)
+        dd = d @ d
+        if dd == 0:
+            raise ValueError("the two rows of a couple must not share a centroid")
+        if abs(M @ d) > 1e-9 * np.linalg.norm(M) * np.sqrt(dd):
+            raise ValueError("the moment of a couple must be perpendicular to the arm between the rows")
+        f = np.cross(M, d) / dd
+        nodes = np.concatenate([row_a, row_b])
+        forces = np.vstack([np.tile(f / len(row_a), (len(row_a), 1)), np.tile(-f / len(row_b), (len(row_b), 1))])
+        return cls(mesh, nodes, forces)
+
+    def evaluate(self, x, order=2):
+        x = _check_positions(x, self.n_vertices)
+        energy = -float(np.einsum("ij,ij->", self.forces, x))
+        return energy, (-self.forces.copy() if order >= 1 else None), None
+
+    def external_force(self):
+        return self.forces.copy()
+
+
+class Springs(Form):
+    """Zero-length springs ``1/2 k |x_i - X_i|^2`` tying ``nodes`` to anchors (spec eq. 3.7).
+
+    ``k`` is a stiffness (force per length), scalar or one per node; anchors
+    default to the reference positions.
+    """
+
+    def __init__(self, mesh: ShellMesh, nodes, k, anchors=None):
+        self.n_vertices = mesh.n_vertices
+        self.nodes = _check_nodes(nodes, self.n_vertices)
+        self.k = np.broadcast_to(np.asarray(k, dtype=np.float64), (len(self.nodes),)).copy()
+        if np.any(self.k < 0) or not np.all(np.isfinite(self.k)):
+            raise ValueError("spring stiffness must be non-negative and finite")
+        self.anchors = mesh.X[self.nodes].copy() if anchors is None else np.asarray(anchors, float).reshape(-1, 3)
+        dofs = (3 * self.nodes[:, None] + np.arange(3)).ravel()
+        diag = np.zeros(3 * self.n_vertices)
+        diag[dofs] = np.repeat(self.k, 3)
+        self._hess = sp.diags(diag, format="csr")
+
+    def evaluate(self, x, order=2):
+        x = _check_positions(x, self.n_vertices)
+        u = x[self.nodes] - self.anchors
+        energy = 0.5 * float(np.sum(self.k[:, None] * u * u))
+        grad = None
+        if order >= 1:
+            grad = np.zeros((self.n_vertices, 3))
+            grad[self.nodes] = self.k[:, None] * u
+        return energy, grad, (self._hess if order >= 2 else None)

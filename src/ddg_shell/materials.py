@@ -1,0 +1,138 @@
+"""Material parameters and the shell's energy densities with their derivatives.
+
+Densities (spec eqs. 2.5, 2.6), with ``mu = E / (2 (1 + nu))`` and
+``lam = E nu / (1 - nu^2)``::
+
+    W_s(a) = mu/2 (tr(A^-1 a) - 2 - ln det a + ln det A) + lam/2 (J - 1)^2,   J = sqrt(det a / det A)
+    W_b(B) = lam/2 (tr(A^-1 B))^2 + mu tr(A^-1 B A^-1 B),                     B = b - b*
+
+Symmetric 2x2 tensors are passed in the 3-entry parameterization
+``(m11, m12, m22)``; derivatives are with respect to those three entries
+(so the off-diagonal derivative already counts both m12 and m21).
+The reference metric inverse ``A^-1`` is passed the same way as ``(p, q, r)``.
+
+Units: ``E`` is a stress (e.g. MPa = N/mm^2), thickness a length (mm); the
+densities are energies per unit reference area per unit thickness (``W_s``)
+or per unit thickness cubed (``W_b``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .errors import MaterialError
+
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic shell material.
+
+    Parameters
+    ----------
+    E : float
+        Young's modulus (> 0), e.g. in MPa.
+    nu : float
+        Poisson's ratio, in (-1, 0.5).
+    thickness : float
+        Shell thickness t (> 0), same length unit as the mesh.
+    """
+
+    E: float
+    nu: float
+    thickness: float
+
+    def __post_init__(self):
+        for name in ("E", "nu", "thickness"):
+            value = getattr(self, name)
+            if not np.isfinite(value):
+                raise MaterialError(f"{name} must be finite; got {value}")
+        if self.E <= 0:
+            raise MaterialError(f"Young's modulus E must be positive; got {self.E}")
+        if not -1.0 < self.nu < 0.5:
+            raise MaterialError(f"Poisson's ratio nu must lie in (-1, 0.5); got {self.nu}")
+        if self.thickness <= 0:
+            raise MaterialError(f"thickness must be positive; got {self.thickness}")
+
+    @property
+    def mu(self) -> float:
+        """Shear modulus E / (2 (1 + nu))."""
+        return self.E / (2.0 * (1.0 + self.nu))
+
+    @property
+    def lam(self) -> float:
+        """Plane-stress Lame-like constant E nu / (1 - nu^2)."""
+        return self.E * self.nu / (1.0 - self.nu**2)
+
+    @property
+    def bending_stiffness(self) -> float:
+        """Plate bending stiffness D = E t^3 / (12 (1 - nu^2))."""
+        return self.E * self.thickness**3 / (12.0 * (1.0 - self.nu**2))
+
+
+@numba.njit(cache=True, inline="always")
+def stretching_density(a11, a12, a22, p, q, r, log_det_A, mu, lam, mode, grad, hess):
+    """W_s at metric ``a`` (3 entries); fills ``grad`` (3,) if mode >= 1 and ``hess`` (3, 3) if mode >= 2.
+
+    Returns the density, or +inf when det a <= 0 (an inverted or collapsed face).
+    """
+    D = a11 * a22 - a12 * a12
+    if not D > 0.0:
+        return np.inf
+    trace = p * a11 + 2.0 * q * a12 + r * a22
+    det_A = np.exp(log_det_A)
+    J = np.sqrt(D / det_A)
+    W = 0.5 * mu * (trace - 2.0 - np.log(D) + log_det_A) + 0.5 * lam * (J - 1.0) ** 2
+    if mode >= 1:
+        dD0, dD1, dD2 = a22, -2.0 * a12, a11
+        tr0, tr1, tr2 = p, 2.0 * q, r
+        cJ = lam * (J - 1.0) * J / (2.0 * D)
+        grad[0] = 0.5 * mu * (tr0 - dD0 / D) + cJ * dD0
+        grad[1] = 0.5 * mu * (tr1 - dD1 / D) + cJ * dD1
+        grad[2] = 0.5 * mu * (tr2 - dD2 / D) + cJ * dD2
+        if mode >= 2:
+            dD = (dD0, dD1, dD2)
+            # Second derivatives of D: d2D/da11 da22 = 1, d2D/da12^2 = -2.
+            c_dd = -0.5 * mu / D + cJ  # multiplies D_kl
+            c_dd_outer = 0.5 * mu / (D * D) + lam * J * J / (4.0 * D * D) - lam * (J - 1.0) * J / (4.0 * D * D)
+            for k in range(3):
+                for m in range(3):
+                    hess[k, m] = c_dd_outer * dD[k] * dD[m]
+            hess[0, 2] += c_dd
+            hess[2, 0] += c_dd
+            hess[1, 1] += -2.0 * c_dd
+    return W
+
+
+@numba.njit(cache=True, inline="always")
+def bending_density(B11, B12, B22, p, q, r, mu, lam, mode, grad, hess):
+    """W_b at relative curvature ``B = b - b*`` (3 entries); fills ``grad`` (3,) and ``hess`` (3, 3) by mode.
+
+    ``hess`` is constant (W_b is quadratic); it is filled when mode >= 2.
+    """
+    tau0, tau1, tau2 = p, 2.0 * q, r
+    # Q_kl = tr(A^-1 E_k A^-1 E_l) for the basis E_11, E_12 (both off-diagonals), E_22.
+    Q00, Q01, Q02 = p * p, 2.0 * p * q, q * q
+    Q11, Q12, Q22 = 2.0 * (q * q + p * r), 2.0 * q * r, r * r
+    trace = tau0 * B11 + tau1 * B12 + tau2 * B22
+    QB0 = Q00 * B11 + Q01 * B12 + Q02 * B22
+    QB1 = Q01 * B11 + Q11 * B12 + Q12 * B22
+    QB2 = Q02 * B11 + Q12 * B12 + Q22 * B22
+    W = 0.5 * lam * trace * trace + mu * (B11 * QB0 + B12 * QB1 + B22 * QB2)
+    if mode >= 1:
+        grad[0] = lam * trace * tau0 + 2.0 * mu * QB0
+        grad[1] = lam * trace * tau1 + 2.0 * mu * QB1
+        grad[2] = lam * trace * tau2 + 2.0 * mu * QB2
+        if mode >= 2:
+            hess[0, 0] = lam * tau0 * tau0 + 2.0 * mu * Q00
+            hess[0, 1] = lam * tau0 * tau1 + 2.0 * mu * Q01
+            hess[0, 2] = lam * tau0 * tau2 + 2.0 * mu * Q02
+            hess[1, 1] = lam * tau1 * tau1 + 2.0 * mu * Q11
+            hess[1, 2] = lam * tau1 * tau2 + 2.0 * mu * Q12
+            hess[2, 2] = lam * tau2 * tau2 + 2.0 * mu * Q22
+            hess[1, 0] = hess[0, 1]
+            hess[2, 0] = hess[0, 2]
+            hess[2, 1] = hess[1, 2]
+    return W

@@ -1,0 +1,193 @@
+"""`ShellMesh`: reference positions, oriented faces and the topology the energy needs.
+
+Conventions
+-----------
+* ``X``: (N, 3) float64 reference positions (user units, e.g. mm).
+* ``faces``: (F, 3) int64 vertex indices, consistently oriented (every interior
+  edge is traversed in opposite directions by its two faces).  The face normal
+  is ``(X[b] - X[a]) x (X[c] - X[a])`` normalized.
+* Local edge ``i`` of a face is the edge opposite its local vertex ``i``.
+* ``opposite_vertex[f, i]``: the vertex of the neighbouring face across edge
+  ``i`` that is not on that edge, or -1 on a boundary edge.
+* ``adjacent_face[f, i]``: the face across edge ``i``, or -1.
+* ``chart``: optional (N, 2) flat parameter coordinates of the generator (used
+  later for mass and filter operators); ``None`` when the mesh has none.
+
+The edge topology comes from scikit-fem's ``MeshTri`` (``t2f``, ``f2t``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MeshError
+
+# skfem's t2f rows are the edges (t0,t1), (t1,t2), (t0,t2); the edge opposite
+# local vertex i is therefore t2f row _T2F_ROW_OPPOSITE[i].
+_T2F_ROW_OPPOSITE = np.array([1, 2, 0])
+
+
+@dataclass(eq=False)
+class ShellMesh:
+    """Triangle mesh of a shell midsurface with the topology of the bending stencil.
+
+    Parameters
+    ----------
+    X : (N, 3) array_like
+        Reference vertex positions. 2D input (N, 2) is lifted to z = 0.
+    faces : (F, 3) array_like of int
+        Triangles, consistently oriented.
+    chart : (N, 2) array_like, optional
+        Flat parameter coordinates of each vertex.
+    check : bool
+        Validate the mesh (finite positions, indices in range, no degenerate
+        face, manifold and consistently oriented edges). Default True.
+    """
+
+    X: np.ndarray
+    faces: np.ndarray
+    chart: np.ndarray | None = None
+    check: bool = True
+    opposite_vertex: np.ndarray = field(init=False, repr=False)
+    adjacent_face: np.ndarray = field(init=False, repr=False)
+    edges: np.ndarray = field(init=False, repr=False)
+    face_edges: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        X = np.asarray(self.X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] not in (2, 3):
+            raise MeshError(f"X must have shape (N, 3) (or (N, 2)); got {X.shape}")
+        if X.shape[1] == 2:
+            X = np.column_stack([X, np.zeros(len(X))])
+        faces = np.asarray(self.faces)
+        if faces.ndim != 2 or faces.shape[1] != 3:
+            raise MeshError(f"faces must have shape (F, 3); got {faces.shape}")
+        if not np.issubdtype(faces.dtype, np.integer):
+            if not np.all(np.mod(faces, 1) == 0):
+                raise MeshError("faces must hold integer vertex indices")
+        faces = faces.astype(np.int64)
+        self.X = np.ascontiguousarray(X)
+        self.faces = np.ascontiguousarray(faces)
+        if self.chart is not None:
+            chart = np.asarray(self.chart, dtype=np.float64)
+            if chart.shape != (len(X), 2):
+                raise MeshError(f"chart must have shape ({len(X)}, 2); got {chart.shape}")
+            self.chart = chart
+        if self.check:
+            self._validate_geometry()
+        self._build_topology()
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_vertices(self) -> int:
+        return len(self.X)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.faces)
+
+    @property
+    def n_dofs(self) -> int:
+        return 3 * len(self.X)
+
+    # --------------------------------------------------------------- geometry
+    def face_normals(self, x: np.ndarray | None = None, unit: bool = True) -> np.ndarray:
+        """(F, 3) face normals of positions ``x`` (default: the reference)."""
+        x = self.X if x is None else x
+        a, b, c = (x[self.faces[:, k]] for k in range(3))
+        n = np.cross(b - a, c - a)
+        if unit:
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return n
+
+    def face_areas(self, x: np.ndarray | None = None) -> np.ndarray:
+        """(F,) triangle areas of positions ``x`` (default: the reference)."""
+        return 0.5 * np.linalg.norm(self.face_normals(x, unit=False), axis=1)
+
+    def edge_lengths(self) -> np.ndarray:
+        """(E,) reference lengths of the unique edges."""
+        return np.linalg.norm(self.X[self.edges[:, 1]] - self.X[self.edges[:, 0]], axis=1)
+
+    def mean_edge_length(self) -> float:
+        return float(self.edge_lengths().mean())
+
+    @property
+    def boundary_edges(self) -> np.ndarray:
+        """(B, 2) vertex pairs of edges with a single adjacent face."""
+        f, i = np.nonzero(self.adjacent_face < 0)
+        j, k = (i + 1) % 3, (i + 2) % 3
+        return np.column_stack([self.faces[f, j], self.faces[f, k]])
+
+    @property
+    def boundary_vertices(self) -> np.ndarray:
+        """Sorted indices of vertices on the boundary."""
+        return np.unique(self.boundary_edges)
+
+    # ------------------------------------------------------------- validation
+    def _validate_geometry(self):
+        X, faces = self.X, self.faces
+        bad = np.nonzero(~np.isfinite(X).all(axis=1))[0]
+        if bad.size:
+            raise MeshError(f"vertex positions are not finite at vertices {bad[:10].tolist()}")
+        if faces.size and (faces.min() < 0 or faces.max() >= len(X)):
+            f = np.nonzero((faces < 0).any(1) | (faces >= len(X)).any(1))[0]
+            raise MeshError(f"faces {f[:10].tolist()} index vertices outside 0..{len(X) - 1}")
+        repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+        if repeated.any():
+            raise MeshError(f"faces {np.nonzero(repeated)[0][:10].tolist()} repeat a vertex")
+        area = self.face_areas()
+        scale = np.max(np.ptp(X, axis=0)) if len(X) else 1.0
+        degenerate = area <= 1e-14 * scale**2
+        if degenerate.any():
+            raise MeshError(f"faces {np.nonzero(degenerate)[0][:10].tolist()} have zero area (degenerate)")
+
+    def _build_topology(self):
+        from skfem import MeshTri
+
+        faces = self.faces
+        F = len(faces)
+        # Directed half-edges opposite each local vertex: (j, k) = (i+1, i+2).
+        tail = faces[:, [1, 2, 0]]
+        head = faces[:, [2, 0, 1]]
+        if self.check:
+            key = np.sort(np.stack([tail, head], -1).reshape(-1, 2), axis=1)
+            uniq, inv, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+            if (count > 2).any():
+                e = uniq[count > 2][:5]
+                raise MeshError(f"non-manifold edges (shared by more than two faces): {e.tolist()}")
+            directed, dcount = np.unique(np.stack([tail, head], -1).reshape(-1, 2), axis=0, return_counts=True)
+            if (dcount > 1).any():
+                e = directed[dcount > 1][:5]
+                raise MeshError(
+                    "inconsistently oriented faces: edges traversed twice in the same direction "
+                    f"{e.tolist()} (flip faces so neighbours traverse shared edges oppositely)"
+                )
+        m = MeshTri(np.zeros((2, self.n_vertices)), faces.T.copy(), sort_t=False, validate=False)
+        t2f = m.t2f[_T2F_ROW_OPPOSITE].T  # (F, 3): facet opposite local vertex i
+        f2t = m.f2t  # (2, nfacets)
+        own = np.arange(F)[:, None]
+        across = np.where(f2t[0][t2f] == own, f2t[1][t2f], f2t[0][t2f])
+        self.adjacent_face = np.ascontiguousarray(across.astype(np.int64))
+        self.face_edges = np.ascontiguousarray(t2f.astype(np.int64))
+        self.edges = np.ascontiguousarray(m.facets.T.astype(np.int64))
+        opp = np.full((F, 3), -1, dtype=np.int64)
+        f_in, i_in = np.nonzero(across >= 0)
+        g = across[f_in, i_in]
+        # The neighbour's vertex not on the shared edge.
+        edge_a = faces[f_in, (i_in + 1) % 3]
+        edge_b = faces[f_in, (i_in + 2) % 3]
+        nb = faces[g]
+        not_on_edge = (nb != edge_a[:, None]) & (nb != edge_b[:, None])
+        opp[f_in, i_in] = nb[not_on_edge]
+        self.opposite_vertex = opp
+
+    # ----------------------------------------------------------------- output
+    def with_positions(self, X: np.ndarray) -> "ShellMesh":
+        """A mesh with the same faces and chart and new reference positions."""
+        return ShellMesh(X, self.faces, chart=self.chart, check=self.check)
+
+    def __repr__(self):
+        chart = "" if self.chart is None else ", with chart"
+        return f"ShellMesh({self.n_vertices} vertices, {self.n_faces} faces{chart})"
