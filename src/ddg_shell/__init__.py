@@ -1,8 +1,23 @@
-"""ddg_shell: discrete Kirchhoff-Love shells on triangle meshes."""
+"""ddg_shell: discrete Kirchhoff-Love (Koiter) shells on triangle meshes.
 
-from . import mesh
+Nodal positions are the only unknowns; the energy is a Neo-Hookean stretching
+term plus a quadratic bending term of a mid-edge-normal second fundamental
+form, with exact gradients and Hessians.  See README.md for a walk-through.
+"""
+
+from . import constraints, mesh, solvers
+from .constraints import (Clamp, ConstraintMap, PrescribedRotation, RigidBlock, RigidTranslation, band_nodes,
+                          reaction_forces, reaction_moment)
 from .errors import ConstraintError, DDGShellError, MaterialError, MeshError
+from .forms import Form, FormSum, NodalLoad, ShellEnergy, Springs
+from .materials import Material
 from .mesh import ShellMesh
+from .solvers import SolveResult, continuation, solve
 
-__all__ = ["mesh", "ShellMesh", "DDGShellError", "MeshError", "MaterialError", "ConstraintError"]
+__all__ = [
+    "mesh", "constraints", "solvers", "ShellMesh", "Material", "Form", "FormSum", "ShellEnergy", "NodalLoad",
+    "Springs", "Clamp", "RigidBlock", "RigidTranslation", "PrescribedRotation", "ConstraintMap", "band_nodes",
+    "reaction_forces", "reaction_moment", "solve", "SolveResult", "continuation",
+    "DDGShellError", "MeshError", "MaterialError", "ConstraintError",
+]
 __version__ = "0.1.0"

@@ -5,7 +5,7 @@
   A point field ``"chart"`` of shape (N, 2) (or (N, 3) with a zero last
   column, as gmsh files store vectors) is read back as ``ShellMesh.chart``.
 * `write_mesh` writes the reference mesh, with its chart as point field
-  ``"chart"``; the format follows the file extension (meshio's rules).
+  ``"chart"`` (not for ``.msh``); the format follows the file extension.
 * `write_vtu` writes a deformed configuration for ParaView with a
   ``"displacement"`` point field.
 """
@@ -77,19 +77,18 @@ def _chart_from(data, n, path):
 def write_mesh(path, mesh: ShellMesh) -> None:
     """Write the reference mesh (positions, triangles, chart) in the format of ``path``'s extension.
 
-    The chart, if any, is stored as point field ``"chart"`` (padded to 3
-    components for gmsh ``.msh`` files, which only store 1/3/9-component data).
+    The chart, if any, is stored as the 3-component point field ``"chart"``
+    (zero last column) where the format keeps point data (e.g. ``.vtu``,
+    ``.vtk``); gmsh ``.msh`` files are written without it, so the chart is
+    lost (meshio does not round-trip gmsh node data reliably).
     """
     import meshio
 
-    point_data = {}
-    if mesh.chart is not None:
-        chart = mesh.chart
-        if Path(path).suffix.lower() == ".msh":
-            chart = np.column_stack([chart, np.zeros(len(chart))])
-        point_data["chart"] = chart
-    cell_data = {}
-    if Path(path).suffix.lower() == ".msh":  # gmsh needs physical/geometrical tags
+    gmsh_file = Path(path).suffix.lower() == ".msh"
+    point_data, cell_data = {}, {}
+    if mesh.chart is not None and not gmsh_file:
+        point_data["chart"] = np.column_stack([mesh.chart, np.zeros(mesh.n_vertices)])
+    if gmsh_file:  # meshio's gmsh writer wants physical/geometrical tags
         tags = np.ones(mesh.n_faces, dtype=np.int32)
         cell_data = {"gmsh:physical": [tags], "gmsh:geometrical": [tags]}
     meshio.Mesh(mesh.X, [("triangle", mesh.faces)], point_data=point_data, cell_data=cell_data).write(path)

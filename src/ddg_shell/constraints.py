@@ -1,0 +1,276 @@
+"""Boundary conditions as affine maps ``x = x0(params) + P q``.
+
+``q`` are the free unknowns, ``P`` is a sparse (3N, n_q) matrix and ``x0``
+holds the prescribed part.  Each constraint claims some DOFs (vertex-major,
+``3 i + c``); DOFs nobody claims stay free (one column of ``P`` each).
+
+* ``Clamp``: fix components of a node set at the reference (or at a given
+  displacement).
+* ``RigidBlock``: nodes move as ``x_i = c + R(theta) (X_i - c) + sum_k q_k d_k``:
+  rotated rigidly by a prescribed angle ``theta`` about ``axis`` through
+  ``center`` and free to translate along orthonormal directions ``d_k``
+  (one shared unknown each).  ``RigidTranslation`` (no rotation) and
+  ``PrescribedRotation`` (rotation plus optional slide) are its two uses.
+
+Constraints are mutable (e.g. ``rotation.angle = ...``); ``ConstraintMap``
+re-reads ``x0`` each time it is asked.  Reactions are ``grad E_total`` at the
+constrained DOFs: the force the support exerts on the shell.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import ConstraintError
+from .mesh.shell_mesh import ShellMesh
+
+
+def _nodes_array(nodes, n_vertices: int, what: str) -> np.ndarray:
+    nodes = np.unique(np.asarray(nodes, dtype=np.int64).ravel())
+    if nodes.size == 0:
+        raise ConstraintError(f"{what}: empty node set")
+    if nodes.min() < 0 or nodes.max() >= n_vertices:
+        bad = nodes[(nodes < 0) | (nodes >= n_vertices)]
+        raise ConstraintError(f"{what}: node indices {bad[:10].tolist()} do not exist "
+                              f"(mesh has {n_vertices} vertices)")
+    return nodes
+
+
+def rotation_matrix(axis, angle: float) -> np.ndarray:
+    """(3, 3) right-handed rotation by ``angle`` (radians) about ``axis``."""
+    k = np.asarray(axis, dtype=np.float64)
+    k = k / np.linalg.norm(k)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+class Clamp:
+    """Fix ``components`` of ``nodes`` at reference position plus ``displacement``.
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+    nodes : array of int
+    components : iterable of {0, 1, 2}
+        Which coordinates are fixed (default all three).
+    displacement : (3,) or (k, 3), optional
+        Prescribed displacement of the fixed components (default zero).
+    """
+
+    def __init__(self, mesh: ShellMesh, nodes, components=(0, 1, 2), displacement=None):
+        self.mesh = mesh
+        self.nodes = _nodes_array(nodes, mesh.n_vertices, "Clamp")
+        comps = sorted(set(int(c) for c in components))
+        if not comps or comps[0] < 0 or comps[-1] > 2:
+            raise ConstraintError(f"Clamp components must be a non-empty subset of (0, 1, 2); got {components}")
+        self.components = np.array(comps)
+        self.displacement = (np.zeros((len(self.nodes), 3)) if displacement is None
+                             else np.broadcast_to(np.asarray(displacement, float), (len(self.nodes), 3)).copy())
+
+    def claimed_dofs(self) -> np.ndarray:
+        return (3 * self.nodes[:, None] + self.components[None, :]).ravel()
+
+    def prescribed(self) -> np.ndarray:
+        """Prescribed values of ``claimed_dofs()``."""
+        x = self.mesh.X[self.nodes] + self.displacement
+        return x[:, self.components].ravel()
+
+    def columns(self) -> list[np.ndarray]:
+        return []
+
+
+class RigidBlock:
+    """Nodes moving rigidly: ``x_i = c + R(angle) (X_i - c) + sum_k q_k d_k``.
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+    nodes : array of int
+    directions : (n_d, 3), optional
+        Free translation directions (orthonormalized); empty = no translation.
+    axis, center, angle :
+        Prescribed rotation (radians) about ``axis`` through ``center``;
+        ``angle`` may be changed later (continuation).
+    """
+
+    def __init__(self, mesh: ShellMesh, nodes, directions=(), axis=(0.0, 1.0, 0.0), center=None, angle=0.0):
+        self.mesh = mesh
+        self.nodes = _nodes_array(nodes, mesh.n_vertices, type(self).__name__)
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        if len(d):
+            q, r = np.linalg.qr(d.T)
+            if np.any(np.abs(np.diag(r)) < 1e-12):
+                raise ConstraintError("block translation directions are linearly dependent")
+            d = q.T
+        self.directions = d
+        self.axis = np.asarray(axis, dtype=np.float64)
+        if np.linalg.norm(self.axis) == 0:
+            raise ConstraintError("rotation axis must be non-zero")
+        self.center = mesh.X[self.nodes].mean(axis=0) if center is None else np.asarray(center, float)
+        self.angle = float(angle)
+
+    def claimed_dofs(self) -> np.ndarray:
+        return (3 * self.nodes[:, None] + np.arange(3)[None, :]).ravel()
+
+    def prescribed(self) -> np.ndarray:
+        R = rotation_matrix(self.axis, self.angle)
+        return (self.center + (self.mesh.X[self.nodes] - self.center) @ R.T).ravel()
+
+    def columns(self) -> list[np.ndarray]:
+        """One column (values on ``claimed_dofs()``) per free direction."""
+        return [np.tile(d, len(self.nodes)) for d in self.directions]
+
+
+class RigidTranslation(RigidBlock):
+    """Node block translating rigidly along ``directions`` (one shared unknown each)."""
+
+    def __init__(self, mesh, nodes, directions):
+        super().__init__(mesh, nodes, directions=directions)
+
+
+class PrescribedRotation(RigidBlock):
+    """Node block rotated by ``angle`` about ``axis`` through ``center``, optionally sliding along ``slide``."""
+
+    def __init__(self, mesh, nodes, axis, center, angle=0.0, slide=None):
+        super().__init__(mesh, nodes, directions=() if slide is None else [slide], axis=axis,
+                         center=center, angle=angle)
+
+
+class ConstraintMap:
+    """The affine map ``x = x0 + P q`` assembled from a list of constraints.
+
+    Parameters
+    ----------
+    n_vertices : int
+    constraints : list of Clamp / RigidBlock (may be empty)
+    """
+
+    def __init__(self, n_vertices: int, constraints=()):
+        self.n_vertices = n_vertices
+        self.constraints = list(constraints)
+        n = 3 * n_vertices
+        owner = np.full(n, -1)
+        for ci, con in enumerate(self.constraints):
+            if getattr(con, "mesh", None) is not None and con.mesh.n_vertices != n_vertices:
+                raise ConstraintError("constraint built on a different mesh")
+            dofs = con.claimed_dofs()
+            clash = dofs[owner[dofs] >= 0]
+            if clash.size:
+                raise ConstraintError(f"nodes {np.unique(clash // 3)[:10].tolist()} are claimed by two constraints")
+            owner[dofs] = ci
+        self.free_dofs = np.nonzero(owner < 0)[0]
+        self.constrained_dofs = np.nonzero(owner >= 0)[0]
+        rows = [self.free_dofs]
+        cols = [np.arange(len(self.free_dofs))]
+        vals = [np.ones(len(self.free_dofs))]
+        n_q = len(self.free_dofs)
+        for con in self.constraints:
+            dofs = con.claimed_dofs()
+            for col in con.columns():
+                rows.append(dofs)
+                cols.append(np.full(len(dofs), n_q))
+                vals.append(col)
+                n_q += 1
+        self.n_q = n_q
+        self.P = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n_q))
+        self.PT = self.P.T.tocsr()
+        self._is_selection = n_q == len(self.free_dofs)
+        self._col_norm2 = np.asarray(self.P.multiply(self.P).sum(axis=0)).ravel()
+
+    @classmethod
+    def of(cls, n_vertices: int, constraints) -> "ConstraintMap":
+        """Accept None, a single constraint, a list, or a ConstraintMap."""
+        if isinstance(constraints, ConstraintMap):
+            if constraints.n_vertices != n_vertices:
+                raise ConstraintError("constraint map built for a different vertex count")
+            return constraints
+        if constraints is None:
+            constraints = []
+        elif not isinstance(constraints, (list, tuple)):
+            constraints = [constraints]
+        return cls(n_vertices, constraints)
+
+    def x0(self) -> np.ndarray:
+        """(3N,) prescribed part (zero on free DOFs), at the constraints' current parameters."""
+        x0 = np.zeros(3 * self.n_vertices)
+        for con in self.constraints:
+            x0[con.claimed_dofs()] = con.prescribed()
+        return x0
+
+    def positions(self, q: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """(N, 3) positions for reduced unknowns q."""
+        x0 = self.x0() if x0 is None else x0
+        return (x0 + self.P @ q).reshape(-1, 3)
+
+    def reduce_positions(self, x: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """Least-squares q with ``x0 + P q`` closest to x (exact on free DOFs)."""
+        x0 = self.x0() if x0 is None else x0
+        return (self.PT @ (np.asarray(x).reshape(-1) - x0)) / self._col_norm2
+
+    def reduce_vector(self, g: np.ndarray) -> np.ndarray:
+        """P^T g for a (3N,) or (N, 3) vector."""
+        return self.PT @ np.asarray(g).reshape(-1)
+
+    def reduce_matrix(self, H: sp.spmatrix) -> sp.csr_matrix:
+        """P^T H P (row/column selection when P is a pure selection)."""
+        if self._is_selection:
+            return H.tocsr()[self.free_dofs][:, self.free_dofs]
+        return (self.PT @ H @ self.P).tocsr()
+
+
+def reaction_forces(gradient: np.ndarray, nodes) -> np.ndarray:
+    """(k, 3) reactions at ``nodes``: the total-energy gradient there (support force on the shell)."""
+    return np.asarray(gradient).reshape(-1, 3)[np.asarray(nodes)]
+
+
+def reaction_moment(x: np.ndarray, gradient: np.ndarray, nodes, point) -> np.ndarray:
+    """(3,) moment about ``point`` of the reactions at ``nodes``: ``sum (x_i - c) x R_i``."""
+    nodes = np.asarray(nodes)
+    arm = np.asarray(x).reshape(-1, 3)[nodes] - np.asarray(point, dtype=np.float64)
+    return np.cross(arm, reaction_forces(gradient, nodes)).sum(axis=0)
+
+
+def band_nodes(mesh: ShellMesh, boundary, width: float | None = None) -> np.ndarray:
+    """Nodes within ``width`` of a part of the boundary (a band clamp).
+
+    Parameters
+    ----------
+    mesh : ShellMesh
+    boundary : callable or boolean mask
+        Selects boundary vertices: ``boundary(X) -> bool mask`` over all
+        vertices (only boundary vertices are considered), or an (N,) mask.
+        The boundary curve is made of the boundary edges with both ends selected.
+    width : float, optional
+        Band width measured from that curve; default ``2 * mean edge length``
+        (two triangle rows, spec 2.3).  A small tolerance (1e-9 relative) is added.
+
+    Returns
+    -------
+    Sorted vertex indices (boundary vertices included).
+    """
+    from scipy.spatial import cKDTree
+
+    X = mesh.X
+    mask = np.asarray(boundary(X) if callable(boundary) else boundary, dtype=bool)
+    if mask.shape != (mesh.n_vertices,):
+        raise ConstraintError(f"boundary mask must have shape ({mesh.n_vertices},)")
+    edges = mesh.boundary_edges
+    edges = edges[mask[edges[:, 0]] & mask[edges[:, 1]]]
+    if len(edges) == 0:
+        raise ConstraintError("band_nodes: no boundary edge has both ends selected")
+    width = 2.0 * mesh.mean_edge_length() if width is None else float(width)
+    if width < 0:
+        raise ConstraintError("band width must be non-negative")
+    a, b = X[edges[:, 0]], X[edges[:, 1]]
+    seg_len = np.linalg.norm(b - a, axis=1).max()
+    tree = cKDTree(0.5 * (a + b))
+    k = min(len(edges), 8)
+    _, nearest = tree.query(X, k=k)
+    nearest = nearest.reshape(len(X), k)
+    pa, pb = a[nearest], b[nearest]
+    ab = pb - pa
+    t = np.clip(np.einsum("nkc,nkc->nk", X[:, None, :] - pa, ab) / np.einsum("nkc,nkc->nk", ab, ab), 0, 1)
+    dist = np.linalg.norm(X[:, None, :] - (pa + t[..., None] * ab), axis=2).min(axis=1)
+    tol = 1e-9 * max(width, seg_len)
+    return np.nonzero(dist <= width + tol)[0]

@@ -1,0 +1,119 @@
+"""Adaptive continuation in a load or angle parameter.
+
+The driver steps a scalar parameter from ``start`` to ``stop``; before each
+solve it calls ``set_parameter(value)`` (which mutates loads or constraints,
+e.g. ``rotation.angle = value``), warm-starts Newton from the previous
+converged state and records the converged state.  Step control (spec 4.2):
+grow the step by ``grow_factor`` after ``grow_after`` consecutive successes,
+up to ``max_step``; halve it on a failed solve, down to ``min_step``, where
+the driver stops and says why.  With ``stations`` (default: every multiple of
+``step``) the step is cut so that no station is skipped: every station gets
+a converged state.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .newton import SolveResult, reference_positions, solve
+
+
+@dataclass
+class ContinuationStep:
+    """One converged state: parameter ``value``, positions ``x``, the solve and recorded scalars."""
+
+    value: float
+    x: np.ndarray
+    result: SolveResult
+    record: dict = field(default_factory=dict)
+
+
+@dataclass
+class ContinuationResult:
+    steps: list
+    completed: bool
+    reason: str
+    time: float
+    failed_solves: int = 0
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.array([s.value for s in self.steps])
+
+    def series(self, key: str) -> np.ndarray:
+        """The recorded scalar ``key`` over the converged steps."""
+        return np.array([s.record[key] for s in self.steps])
+
+
+def continuation(set_parameter: Callable[[float], None], forms, constraints, start: float, stop: float,
+                 step: float, *, x_init=None, min_step: float | None = None, max_step: float | None = None,
+                 grow_after: int = 3, grow_factor: float = 2.0, stations: bool = True,
+                 record: Callable | None = None, solve_options: dict | None = None,
+                 verbose: bool = False) -> ContinuationResult:
+    """March the parameter from ``start`` to ``stop``.
+
+    Parameters
+    ----------
+    set_parameter : callable(value)
+        Applies a parameter value to the (mutable) forms / constraints.
+    forms, constraints : as for ``solve``.
+    start, stop, step : the range and the nominal step (> 0; direction from start to stop).
+    x_init : initial state (default reference).
+    min_step : smallest step before giving up (default ``step / 2**10``).
+    max_step : largest step (default ``step``).
+    grow_after, grow_factor : step growth after consecutive successes.
+    stations : if True, every multiple of ``step`` from ``start`` is reached exactly.
+    record : callable(x, result, value) -> dict of scalars stored per step.
+    solve_options : keyword arguments for ``solve``.
+    verbose : print one line per step.
+    """
+    if not step > 0:
+        raise ValueError("step must be positive")
+    t0 = time.perf_counter()
+    direction = 1.0 if stop >= start else -1.0
+    span = abs(stop - start)
+    min_step = step / 2**10 if min_step is None else min_step
+    max_step = step if max_step is None else max_step
+    opts = dict(solve_options or {})
+    x = reference_positions(forms) if x_init is None else np.asarray(x_init, dtype=np.float64)
+    steps: list[ContinuationStep] = []
+    done = 0.0  # distance travelled from start
+    h = step
+    successes = 0
+    failures = 0
+    while done < span - 1e-12 * max(span, 1.0):
+        trial = min(h, span - done)
+        if stations:
+            next_station = (np.floor(done / step + 1e-9) + 1) * step
+            trial = min(trial, next_station - done)
+        value = start + direction * (done + trial)
+        set_parameter(value)
+        res = solve(forms, constraints, x_init=x, **opts)
+        if res.converged:
+            done += trial
+            x = res.x
+            rec = record(x, res, value) if record is not None else {}
+            steps.append(ContinuationStep(value, x.copy(), res, rec))
+            successes += 1
+            if verbose:
+                print(f"  step {len(steps):4d}: value {value:.6g}, {res.iterations} Newton its, "
+                      f"E = {res.energy:.6e}, neg. pivots {res.negative_pivots}")
+            if successes >= grow_after:
+                h = min(h * grow_factor, max_step)
+                successes = 0
+        else:
+            failures += 1
+            successes = 0
+            h = trial / 2.0
+            if verbose:
+                print(f"  step at {value:.6g} failed ({res.reason}); step -> {h:.3g}")
+            if h < min_step:
+                set_parameter(start + direction * done)
+                return ContinuationResult(steps, False, f"step fell below min_step {min_step:.3g} at "
+                                          f"{start + direction * done:.6g} ({res.reason})",
+                                          time.perf_counter() - t0, failures)
+    return ContinuationResult(steps, True, "reached the end of the range", time.perf_counter() - t0, failures)

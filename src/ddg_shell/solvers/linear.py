@@ -1,0 +1,114 @@
+"""Linear solvers for the reduced Newton system ``K dq = rhs`` behind one interface.
+
+``LinearSolver.solve(K, rhs)`` returns ``(dq, info)`` where ``info`` is a dict
+with at least ``"residual"`` (relative residual ``|K dq - rhs| / |rhs|``) and,
+where the factorization tells, ``"negative_pivots"`` (the number of negative
+eigenvalues of K by Sylvester's law of inertia).
+
+* ``DirectSolver`` (default): SciPy SuperLU with a symmetric fill-reducing
+  ordering (minimum degree on A^T + A) and diagonal pivoting preferred, so
+  that when no off-diagonal pivot was needed the signs of U's diagonal give
+  K's inertia.  Works for indefinite K.
+* ``AMGCGSolver``: pyamg smoothed-aggregation preconditioned CG for large SPD
+  systems (optional dependency ``pyamg``).  CG needs SPD matrices; for an
+  indefinite K it reports failure (``info["converged"] = False``) and the
+  Newton solver falls back to its shifted system.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+class LinearSolver:
+    """Interface: ``solve(K, rhs) -> (x, info)``."""
+
+    name = "abstract"
+
+    def solve(self, K: sp.spmatrix, rhs: np.ndarray):
+        raise NotImplementedError
+
+
+def _relative_residual(K, x, rhs) -> float:
+    nr = np.linalg.norm(rhs)
+    return float(np.linalg.norm(K @ x - rhs) / nr) if nr > 0 else 0.0
+
+
+class DirectSolver(LinearSolver):
+    """SciPy SuperLU (always available).  ``refine`` steps of iterative refinement if the residual is poor."""
+
+    name = "superlu"
+
+    def __init__(self, refine: int = 2, refine_tol: float = 1e-10):
+        self.refine = refine
+        self.refine_tol = refine_tol
+
+    def factorize(self, K):
+        return spla.splu(
+            sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
+            options={"SymmetricMode": True},
+        )
+
+    def solve(self, K, rhs):
+        info = {"solver": self.name}
+        try:
+            lu = self.factorize(K)
+        except RuntimeError as err:  # exactly singular
+            info.update(converged=False, error=str(err), residual=np.inf)
+            return np.full_like(rhs, np.nan), info
+        x = lu.solve(rhs)
+        res = _relative_residual(K, x, rhs)
+        for _ in range(self.refine):
+            if not res > self.refine_tol:
+                break
+            x = x + lu.solve(rhs - K @ x)
+            res = _relative_residual(K, x, rhs)
+        info["residual"] = res
+        info["converged"] = bool(np.all(np.isfinite(x)))
+        if np.array_equal(lu.perm_r, lu.perm_c):
+            info["negative_pivots"] = int(np.count_nonzero(lu.U.diagonal() < 0))
+        return x, info
+
+
+class AMGCGSolver(LinearSolver):
+    """CG preconditioned by pyamg smoothed aggregation, with rigid-body-like near-null space.
+
+    Parameters
+    ----------
+    tol : relative residual target.
+    maxiter : CG iteration cap.
+    """
+
+    name = "amg-cg"
+
+    def __init__(self, tol: float = 1e-10, maxiter: int = 2000):
+        self.tol = tol
+        self.maxiter = maxiter
+
+    def solve(self, K, rhs):
+        import pyamg
+
+        K = sp.csr_matrix(K)
+        n = K.shape[0]
+        # near-null space: the three translations in vertex-major layout (when n is a multiple of 3)
+        B = np.kron(np.ones((n // 3, 1)), np.eye(3)) if n % 3 == 0 else np.ones((n, 1))
+        ml = pyamg.smoothed_aggregation_solver(K, B=B, strength="symmetric", max_coarse=500)
+        residuals = []
+        x, flag = spla.cg(K, rhs, rtol=self.tol, maxiter=self.maxiter, M=ml.aspreconditioner(),
+                          callback=lambda xk: residuals.append(1))
+        res = _relative_residual(K, x, rhs)
+        return x, {"solver": self.name, "residual": res, "iterations": len(residuals),
+                   "converged": flag == 0 and bool(np.all(np.isfinite(x)))}
+
+
+def get_linear_solver(solver=None) -> LinearSolver:
+    """``None``/"direct"/"superlu" -> DirectSolver, "amg"/"amg-cg" -> AMGCGSolver, or an instance."""
+    if isinstance(solver, LinearSolver):
+        return solver
+    if solver in (None, "direct", "superlu"):
+        return DirectSolver()
+    if solver in ("amg", "amg-cg"):
+        return AMGCGSolver()
+    raise ValueError(f"unknown linear solver {solver!r}; use 'direct', 'amg' or a LinearSolver")
