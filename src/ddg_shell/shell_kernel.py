@@ -48,10 +48,11 @@ _JBS = np.array([[2.0, 2.0, 0.0], [2.0, 0.0, 0.0], [2.0, 0.0, 2.0]])
 
 
 @numba.njit(cache=True)
-def _triangle_normal(xa, xb, xc, u, dv, G, Jtu):
+def _triangle_normal(xa, xb, xc, u, dv, G, Jtu, with_jacobian):
     """Unit normal ``u`` of triangle (a, b, c); returns |N| (0 if degenerate).
 
-    Also fills, for each vertex v of (a, b, c): ``dv[v] = prev(v) - next(v)``,
+    Also fills, for each vertex v of (a, b, c), ``dv[v] = prev(v) - next(v)``
+    (so that ``d(z . N)/dv = z x dv[v]``) and, if ``with_jacobian``,
     ``G[v] = P [dv]_x / |N|`` (Jacobian of u) and ``Jtu[v] = u x dv`` (gradient of |N|).
     """
     e10, e11, e12 = xb[0] - xa[0], xb[1] - xa[1], xb[2] - xa[2]
@@ -67,6 +68,8 @@ def _triangle_normal(xa, xb, xc, u, dv, G, Jtu):
         dv[0, c] = xc[c] - xb[c]
         dv[1, c] = xa[c] - xc[c]
         dv[2, c] = xb[c] - xa[c]
+    if not with_jacobian:
+        return ell
     for v in range(3):
         d = dv[v]
         # skew[d] = [[0, -d2, d1], [d2, 0, -d0], [-d1, d0, 0]]
@@ -90,6 +93,21 @@ def _triangle_normal(xa, xb, xc, u, dv, G, Jtu):
         Jtu[v, 1] = u[2] * d[0] - u[0] * d[2]
         Jtu[v, 2] = u[0] * d[1] - u[1] * d[0]
     return ell
+
+
+@numba.njit(cache=True)
+def _add_normal_gradient(g, slots, z, u, ell, dv):
+    """Add ``z . grad(u)`` (u the unit normal of a triangle in local ``slots``) to g (18,)."""
+    zu = z[0] * u[0] + z[1] * u[1] + z[2] * u[2]
+    y0 = (z[0] - zu * u[0]) / ell
+    y1 = (z[1] - zu * u[1]) / ell
+    y2 = (z[2] - zu * u[2]) / ell
+    for v in range(3):
+        o = 3 * slots[v]
+        d = dv[v]
+        g[o] += y1 * d[2] - y2 * d[1]
+        g[o + 1] += y2 * d[0] - y0 * d[2]
+        g[o + 2] += y0 * d[1] - y1 * d[0]
 
 
 @numba.njit(cache=True)
@@ -207,7 +225,7 @@ def shell_kernel(
         a12 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2]
         a22 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2]
         Ws = stretching_density(a11, a12, a22, p_, q_, r_, log_det_A[f], mu, lam, mode, gW, hW)
-        ell = _triangle_normal(q[0], q[1], q[2], n, dvn, Gn, Jtun)
+        ell = _triangle_normal(q[0], q[1], q[2], n, dvn, Gn, Jtun, mode >= 2)
         if not np.isfinite(Ws) or ell == 0.0:
             return np.inf, np.inf
         ks = k_stretch[f]
@@ -219,7 +237,7 @@ def shell_kernel(
                 continue
             j = (i + 1) % 3
             k = (i + 2) % 3
-            ell_i = _triangle_normal(q[k], q[j], q[3 + i], ni[i], dvi[i], Gni[i], Jtui[i])
+            ell_i = _triangle_normal(q[k], q[j], q[3 + i], ni[i], dvi[i], Gni[i], Jtui[i], mode >= 2)
             if ell_i == 0.0:
                 return np.inf, np.inf
             elli[i] = ell_i
@@ -241,6 +259,8 @@ def shell_kernel(
             w_i[i, 0] = (d0 - si * m[i, 0]) / r
             w_i[i, 1] = (d1 - si * m[i, 1]) / r
             w_i[i, 2] = (d2 - si * m[i, 2]) / r
+            if mode == 1:
+                continue
             # G = grad(n + n_i) on the 4 blocks (q0, q1, q2, p_i)
             for v in range(3):
                 for c in range(3):
@@ -301,10 +321,26 @@ def shell_kernel(
             g_loc[3 + cc] += ge1
             g_loc[6 + cc] += ge2
             g_loc[cc] -= ge1 + ge2
+        # bending: grad s_i = m_i on q_i, -m_i on q_j, plus w_i . grad(n + n_i) with w_i = P_m d_i / r_i;
+        # z . grad(N) has the vertex blocks z x dv[v]
+        for c in range(3):
+            Wv[c] = 0.0
         for i in range(3):
-            if has[i]:
-                for t in range(18):
-                    g_loc[t] += cs[i] * gs[i, t]
+            if not has[i]:
+                continue
+            j = (i + 1) % 3
+            k = (i + 2) % 3
+            ci = cs[i]
+            for c in range(3):
+                g_loc[3 * i + c] += ci * m[i, c]
+                g_loc[3 * j + c] -= ci * m[i, c]
+                Sv[c] = ci * w_i[i, c]
+                Wv[c] += Sv[c]
+            tri_slots[0] = k
+            tri_slots[1] = j
+            tri_slots[2] = 3 + i
+            _add_normal_gradient(g_loc, tri_slots, Sv, ni[i], elli[i], dvi[i])
+        _add_normal_gradient(g_loc, face_slots, Wv, n, ell, dvn)
         for a in range(6):
             if a < 3 or has[a - 3]:
                 for cc in range(3):
@@ -369,9 +405,7 @@ def shell_kernel(
                         continue
                     for u in range(18):
                         H[t, u] += gt * gs[j2, u]
-        # bending: curvature of s_i, sum_i c_i d2 s_i
-        for c in range(3):
-            Wv[c] = 0.0
+        # bending: curvature of s_i, sum_i c_i d2 s_i (Wv = sum_i c_i w_i from the gradient)
         for i in range(3):
             if not has[i]:
                 continue
@@ -380,8 +414,6 @@ def shell_kernel(
             k = (i + 2) % 3
             r = r_i[i]
             si = s[i]
-            for c in range(3):
-                Wv[c] += ci * w_i[i, c]
             for v in range(4):
                 sv = 3 * (v if v < 3 else 3 + i)
                 for w in range(4):

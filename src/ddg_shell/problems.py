@@ -1,0 +1,209 @@
+"""Canonical set-ups of the thesis (spec section 2.4), shared by the demo, tests, validation and benchmarks.
+
+Each builder returns a ``Problem``: the mesh, the total energy, the
+constraints, and what to measure against which reference.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import mesh as meshes
+from .constraints import Clamp, band_nodes
+from .forms import Form, NodalLoad, ShellEnergy
+from .materials import Material
+from .mesh.shell_mesh import ShellMesh
+from .solvers.newton import SolveResult, solve
+
+
+@dataclass
+class Problem:
+    """A mesh, its forms and constraints, and the reference value of the measured quantity."""
+
+    name: str
+    mesh: ShellMesh
+    shell: ShellEnergy
+    forms: Form
+    constraints: list
+    reference: float
+    measure_nodes: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    def solve(self, **options) -> SolveResult:
+        return solve(self.forms, self.constraints, **options)
+
+
+def _beam_inertia(b: float, t: float) -> float:
+    """Second moment of area ``I = b t^3 / 12`` of a rectangular section (length^4)."""
+    return b * t**3 / 12.0
+
+
+def _strip_with_root_band(h, L, b, band_width, structured):
+    """Strip mesh, its band width, and the clamped root-band nodes (``x <= w_band``)."""
+    mesh = meshes.strip(L, b, h, structured=structured)
+    w_band = 2.0 * mesh.mean_edge_length() if band_width is None else float(band_width)
+    root = band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0.0), width=w_band)
+    return mesh, w_band, root
+
+
+def cantilever(h: float = 0.25, *, L: float = 10.0, b: float = 1.0, t: float = 0.1, E: float = 1.2e6,
+               nu: float = 0.0, P: float = 0.1, band_width: float | None = None,
+               structured: bool = False) -> Problem:
+    """Cantilever strip under a distributed tip force (spec 2.4, Table 2.2).
+
+    The root band (nodes within ``band_width`` of x = 0, default two mean edge
+    lengths) is clamped; the total force ``P`` in -z is spread evenly over the
+    tip nodes (x = L).  Reference: ``w = P L_eff^3 / (3 E I)`` with
+    ``L_eff = L - band_width`` and ``I = b t^3 / 12``.
+    """
+    mesh, w_band, root = _strip_with_root_band(h, L, b, band_width, structured)
+    tip = np.nonzero(np.isclose(mesh.X[:, 0], L))[0]
+    material = Material(E, nu, t)
+    shell = ShellEnergy(mesh, material)
+    L_eff = L - w_band
+    reference = P * L_eff**3 / (3.0 * E * _beam_inertia(b, t))
+    forms = shell + NodalLoad.total(mesh, tip, (0.0, 0.0, -P))
+    return Problem("cantilever", mesh, shell, forms, [Clamp(mesh, root)], reference, tip,
+                   info=dict(L=L, b=b, t=t, E=E, nu=nu, P=P, w_band=w_band, L_eff=L_eff, root=root))
+
+
+def beam_patch_positions(X: np.ndarray, *, L_eff: float, w_band: float, P: float, EI: float) -> np.ndarray:
+    """Nodal positions of the small-deflection tip-loaded cantilever (spec eq. 2.12).
+
+    With ``x_rel = x - w_band`` (clamp line at ``x = w_band``)::
+
+        w(x_rel) = -P x_rel^2 (3 L_eff - x_rel) / (6 EI)
+        u(x_rel) = -1/2 int_0^x_rel (dw/dx')^2 dx'        (von Karman axial shortening)
+
+    Nodes with ``x_rel < 0`` (the clamped band) stay at their reference position.
+
+    Parameters
+    ----------
+    X : (N, 3) reference positions of a flat strip along x (length units).
+    L_eff : free length ``L - w_band``; w_band : band width; P : tip force; EI : bending stiffness.
+
+    Returns
+    -------
+    (N, 3) positions ``X + (u, 0, w)``.
+    """
+    s = np.clip(X[:, 0] - w_band, 0.0, None)
+    c = P / (2.0 * EI)  # dw/dx = -c s (2 L_eff - s)
+    w = -P * s**2 * (3.0 * L_eff - s) / (6.0 * EI)
+    # int_0^s c^2 x^2 (2 L - x)^2 dx = c^2 (4 L^2 s^3 / 3 - L s^4 + s^5 / 5)
+    u = -0.5 * c**2 * (4.0 * L_eff**2 * s**3 / 3.0 - L_eff * s**4 + s**5 / 5.0)
+    x = X.copy()
+    x[:, 0] += u
+    x[:, 2] += w
+    return x
+
+
+def patch_test(h: float = 0.25, *, L: float = 10.0, b: float = 1.0, t: float = 0.1, E: float = 1.2e6,
+               nu: float = 0.0, P: float = 0.1, band_width: float | None = None,
+               structured: bool = False) -> Problem:
+    """Patch test on the cantilever strip (spec 2.4, Table 2.1): energy of imposed beam positions.
+
+    Same strip, material and root band as ``cantilever``.  ``info["positions"]``
+    holds the positions of ``beam_patch_positions``; the measured quantity is
+    the shell energy there, the reference the beam's strain energy
+    ``W_ana = P^2 L_eff^3 / (6 E I)`` (energy units).  ``forms`` is the shell
+    energy alone (no load), ``measure_nodes`` the tip nodes.
+    """
+    mesh, w_band, root = _strip_with_root_band(h, L, b, band_width, structured)
+    tip = np.nonzero(np.isclose(mesh.X[:, 0], L))[0]
+    shell = ShellEnergy(mesh, Material(E, nu, t))
+    L_eff = L - w_band
+    EI = E * _beam_inertia(b, t)
+    x = beam_patch_positions(mesh.X, L_eff=L_eff, w_band=w_band, P=P, EI=EI)
+    reference = P**2 * L_eff**3 / (6.0 * EI)
+    return Problem("patch_test", mesh, shell, shell, [Clamp(mesh, root)], reference, tip,
+                   info=dict(L=L, b=b, t=t, E=E, nu=nu, P=P, w_band=w_band, L_eff=L_eff, root=root, positions=x))
+
+
+def pinched_cylinder(h: float = 30.0, *, R: float = 300.0, L: float = 600.0, t: float = 3.0, E: float = 3e6,
+                     nu: float = 0.3, P: float = 1.0, w_ref: float = 1.82488e-5,
+                     structured: bool = False) -> Problem:
+    """Pinched cylinder, full model (spec 2.4, Table 2.3).
+
+    Axis y, ``y in [0, L]``; radial point loads ``P`` pinch the diameter at
+    ``(0, L/2, +R)`` (force -z) and ``(0, L/2, -R)`` (force +z).  Rigid
+    diaphragms: ``u_x = u_z = 0`` on the single end rows ``y = 0`` and ``y = L``,
+    axial displacement free.  The remaining rigid axial translation is removed
+    by ``u_y = 0`` at the two load nodes, which lie on the symmetry plane
+    ``y = L/2`` where the exact solution has ``u_y = 0`` (so it adds no
+    restraint).  ``reference`` is ``w_ref`` (length units), the radial
+    deflection magnitude under the load (Cirak et al.); ``measure_nodes`` are
+    the two load nodes.
+    """
+    mesh = meshes.cylinder(R, L, h, axis="y", structured=structured)
+    load = meshes.vertices_near(mesh, [(0.0, L / 2, R), (0.0, L / 2, -R)], tol=1e-6 * R)
+    y = mesh.X[:, 1]
+    ends = np.nonzero(np.isclose(y, 0.0, atol=1e-9 * L) | np.isclose(y, L, atol=1e-9 * L))[0]
+    shell = ShellEnergy(mesh, Material(E, nu, t))
+    forms = shell + NodalLoad(mesh, load, [(0.0, 0.0, -P), (0.0, 0.0, P)])
+    constraints = [Clamp(mesh, ends, components=(0, 2)), Clamp(mesh, load, components=(1,))]
+    return Problem("pinched_cylinder", mesh, shell, forms, constraints, w_ref, load,
+                   info=dict(R=R, L=L, t=t, E=E, nu=nu, P=P, ends=ends))
+
+
+def radial_deflection(problem: Problem, x: np.ndarray) -> float:
+    """Mean inward radial displacement of the measured nodes of a cylinder with axis y (length units)."""
+    nodes = problem.measure_nodes
+    X = problem.mesh.X[nodes]
+    radial = X[:, [0, 2]] / np.linalg.norm(X[:, [0, 2]], axis=1, keepdims=True)
+    u = (x[nodes] - X)[:, [0, 2]]
+    return float(-np.einsum("ij,ij->i", u, radial).mean())
+
+
+def clamped_plate(h: float = 0.1, *, R: float = 1.0, t: float = 0.01, E: float = 1e7, nu: float = 0.3,
+                  P: float = 1e-4, band_width: float | None = None, structured: bool = False) -> Problem:
+    """Clamped circular plate under a centre point load (spec 2.4, Table 2.4).
+
+    The rim band (nodes within ``band_width`` of the circumference, default two
+    mean edge lengths) is clamped; force ``P`` in -z acts on the centre vertex.
+    Reference (Kirchhoff plate): ``w = P R_eff^2 / (16 pi D)`` with
+    ``R_eff = R - band_width / 2`` and ``D = E t^3 / (12 (1 - nu^2))``.
+    """
+    mesh = meshes.disc(R, h, structured=structured)
+    w_band = 2.0 * mesh.mean_edge_length() if band_width is None else float(band_width)
+    rim = band_nodes(mesh, np.ones(mesh.n_vertices, bool), width=w_band)
+    centre = np.array([meshes.vertices_near(mesh, [0.0, 0.0, 0.0], tol=1e-9 * R)])
+    material = Material(E, nu, t)
+    shell = ShellEnergy(mesh, material)
+    R_eff = R - 0.5 * w_band
+    reference = P * R_eff**2 / (16.0 * np.pi * material.bending_stiffness)
+    forms = shell + NodalLoad(mesh, centre, (0.0, 0.0, -P))
+    return Problem("clamped_plate", mesh, shell, forms, [Clamp(mesh, rim)], reference, centre,
+                   info=dict(R=R, t=t, E=E, nu=nu, P=P, w_band=w_band, R_eff=R_eff, rim=rim))
+
+
+def tip_deflection(problem: Problem, x: np.ndarray) -> float:
+    """Mean downward (-z) displacement of the measured nodes (cantilever tip, plate centre)."""
+    nodes = problem.measure_nodes
+    return float(-(x[nodes, 2] - problem.mesh.X[nodes, 2]).mean())
+
+
+def cantilever_demo(h: float = 0.25, verbose: bool = True) -> dict:
+    """Solve the spec's cantilever on a small mesh; print and return deflection, reference, error, time."""
+    t0 = time.perf_counter()
+    problem = cantilever(h)
+    t_setup = time.perf_counter() - t0
+    result = problem.solve()
+    w = tip_deflection(problem, result.x)
+    out = dict(n_vertices=problem.mesh.n_vertices, n_dofs=problem.mesh.n_dofs, w_tip=w,
+               w_ref=problem.reference, ratio=w / problem.reference, rel_error=abs(w / problem.reference - 1),
+               iterations=result.iterations, converged=result.converged, setup_time=t_setup,
+               solve_time=result.time)
+    if verbose:
+        i = problem.info
+        print(f"Cantilever (spec 2.4): L = {i['L']}, b = {i['b']}, t = {i['t']}, E = {i['E']:g}, "
+              f"nu = {i['nu']}, P = {i['P']}")
+        print(f"  mesh: {out['n_vertices']} vertices, {out['n_dofs']} DOFs, band clamp w_band = {i['w_band']:.3f}")
+        print(f"  Newton: {result.reason}, {result.iterations} iterations, {result.time:.2f} s "
+              f"(mesh + setup {t_setup:.2f} s)")
+        print(f"  tip deflection  w_num = {w:.6e}")
+        print(f"  Euler-Bernoulli w_ref = P L_eff^3 / (3 E I) = {problem.reference:.6e} (L_eff = {i['L_eff']:.3f})")
+        print(f"  ratio w_num / w_ref = {out['ratio']:.4f}, relative error {100 * out['rel_error']:.2f} %")
+    return out
