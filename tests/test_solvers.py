@@ -1,0 +1,130 @@
+"""Linear-solver backends, constraints as affine maps, reactions, continuation."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import ddg_shell as ds
+from ddg_shell.solvers.linear import AMGCGSolver, DirectSolver, get_linear_solver, pardiso_available
+
+
+def _spd_and_indefinite(n=60, seed=0):
+    rng = np.random.default_rng(seed)
+    A = sp.random(n, n, density=0.1, random_state=seed)
+    spd = (A @ A.T + sp.identity(n) * 0.5).tocsr()
+    indefinite = (spd - sp.diags(np.r_[np.full(3, 50.0), np.zeros(n - 3)])).tocsr()
+    return spd, indefinite, rng.standard_normal(n)
+
+
+BACKENDS = ["superlu"] + (["pardiso"] if pardiso_available() else [])
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_direct_backends_solve_and_count_negative_eigenvalues(name):
+    spd, indefinite, b = _spd_and_indefinite()
+    solver = get_linear_solver(name)
+    for K in (spd, indefinite):
+        x, info = solver.solve(K, b)
+        assert info["residual"] < 1e-10
+        n_negative = int(np.sum(np.linalg.eigvalsh(K.toarray()) < 0))
+        if "negative_pivots" in info:
+            assert info["negative_pivots"] == n_negative
+
+
+def test_amg_cg_on_an_spd_shell_hessian(plate_mesh):
+    shell = ds.ShellEnergy(plate_mesh, ds.Material(1.0, 0.3, 0.05))
+    cmap = ds.ConstraintMap(plate_mesh.n_vertices, [ds.Clamp(plate_mesh, ds.band_nodes(
+        plate_mesh, lambda X: np.isclose(X[:, 0], 0.0)))])
+    K = cmap.reduce_matrix(shell.hessian(plate_mesh.X))
+    rhs = np.random.default_rng(1).standard_normal(K.shape[0])
+    x, info = AMGCGSolver(tol=1e-10).solve(K, rhs)
+    assert info["converged"] and info["residual"] < 1e-9
+    x_direct, _ = DirectSolver().solve(K, rhs)
+    assert np.abs(x - x_direct).max() < 1e-6 * np.abs(x_direct).max()
+
+
+def test_unknown_backend_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown linear solver"):
+        get_linear_solver("cholesky-magic")
+
+
+def _strip_with_end_blocks(angle=0.0):
+    L, b = 2.0, 0.4
+    mesh = ds.mesh.strip(L, b, h=0.1)
+    left = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0.0))
+    right = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], L))
+    return mesh, left, right
+
+
+def test_rigid_translation_block_moves_as_one():
+    mesh, left, right = _strip_with_end_blocks()
+    shell = ds.ShellEnergy(mesh, ds.Material(100.0, 0.3, 0.02))
+    pull = ds.NodalLoad.total(mesh, right, (0.05, 0.0, 0.0))
+    block = ds.RigidTranslation(mesh, right, directions=[(1.0, 0.0, 0.0)])
+    result = ds.solve(shell + pull, [ds.Clamp(mesh, left), block])
+    assert result.converged
+    u = result.x[right] - mesh.X[right]
+    assert np.ptp(u[:, 0]) < 1e-12 and np.abs(u[:, 1:]).max() < 1e-12
+    assert u[0, 0] > 0
+    # the clamp balances the pull along the block's free direction; all support forces balance the load
+    assert result.reactions(left).sum(axis=0)[0] == pytest.approx(-0.05, rel=1e-9)
+    total = result.reactions(left).sum(axis=0) + result.reactions(right).sum(axis=0)
+    assert total + np.array([0.05, 0, 0]) == pytest.approx([0, 0, 0], abs=1e-10)
+
+
+def test_prescribed_rotation_gives_uniform_bending_moment():
+    """One end clamped, the other rotated by theta and free to translate in x and z: M = E I theta / L_eff."""
+    mesh, left, right = _strip_with_end_blocks()
+    E, nu, t, L, b = 1.0e4, 0.0, 0.01, 2.0, 0.4
+    shell = ds.ShellEnergy(mesh, ds.Material(E, nu, t))
+    w_band = 2 * mesh.mean_edge_length()
+    theta = np.radians(2.0)
+    centre = np.array([L, 0.0, 0.0])
+    rotation = ds.RigidBlock(mesh, right, directions=[(1, 0, 0), (0, 0, 1)], axis=(0, 1, 0), center=centre,
+                             angle=theta)
+    result = ds.solve(shell, [ds.Clamp(mesh, left), rotation])
+    assert result.converged
+    # block positions are the rigid rotation plus one common axial slide
+    R = ds.constraints.rotation_matrix((0, 1, 0), theta)
+    rigid = centre + (mesh.X[right] - centre) @ R.T
+    slide = result.x[right] - rigid
+    assert np.ptp(slide, axis=0).max() < 1e-12 and np.abs(slide[:, 1]).max() < 1e-12
+    M_right = result.reaction_moment(right, centre)
+    M_left = result.reaction_moment(left, [0, 0, 0])
+    M_ref = E * b * t**3 / 12 * theta / (L - 2 * w_band)
+    assert abs(M_right[1]) == pytest.approx(M_ref, rel=0.05)
+    assert M_left[1] == pytest.approx(-M_right[1], rel=1e-3)
+
+
+def test_clamp_of_some_components():
+    mesh, left, right = _strip_with_end_blocks()
+    clamp = ds.Clamp(mesh, left, components=(0, 2))
+    cmap = ds.ConstraintMap(mesh.n_vertices, [clamp])
+    assert cmap.n_q == 3 * mesh.n_vertices - 2 * len(left)
+    q = np.random.default_rng(0).standard_normal(cmap.n_q)
+    x = cmap.positions(q)
+    assert np.allclose(x[left][:, [0, 2]], mesh.X[left][:, [0, 2]])
+    np.testing.assert_allclose(cmap.reduce_positions(x), q)
+
+
+def test_continuation_reaches_every_station_and_records():
+    mesh, left, right = _strip_with_end_blocks()
+    shell = ds.ShellEnergy(mesh, ds.Material(1.0e4, 0.3, 0.01))
+    rotation = ds.PrescribedRotation(mesh, right, axis=(0, 1, 0), center=(2.0, 0, 0), slide=(1, 0, 0))
+    constraints = [ds.Clamp(mesh, left), rotation]
+
+    def set_angle(value):
+        rotation.angle = np.radians(value)
+
+    def record(x, result, value):
+        return {"M": result.reaction_moment(right, (2.0, 0, 0))[1]}
+
+    run = ds.continuation(set_angle, shell, constraints, 0.0, 20.0, step=5.0, record=record)
+    assert run.completed
+    np.testing.assert_allclose(run.values, [5, 10, 15, 20])
+    M = run.series("M")
+    assert np.all(np.abs(np.diff(np.abs(M))) > 0) and np.all(np.sign(M) == np.sign(M[0]))
+    # a grown step never skips a station: max_step 10 with stations every 5
+    run2 = ds.continuation(set_angle, shell, constraints, 20.0, 0.0, step=5.0, max_step=10.0, grow_after=1,
+                           x_init=run.steps[-1].x)
+    np.testing.assert_allclose(run2.values, [15, 10, 5, 0])
