@@ -128,3 +128,21 @@ def test_continuation_reaches_every_station_and_records():
     run2 = ds.continuation(set_angle, shell, constraints, 20.0, 0.0, step=5.0, max_step=10.0, grow_after=1,
                            x_init=run.steps[-1].x)
     np.testing.assert_allclose(run2.values, [15, 10, 5, 0])
+
+
+def test_reduced_problem_and_lowest_eigenvalues(cap_mesh):
+    shell = ds.ShellEnergy(cap_mesh, ds.Material(1.0, 0.3, 0.05))
+    rim = ds.band_nodes(cap_mesh, lambda X: np.ones(len(X), bool))
+    problem = ds.solvers.ReducedProblem(shell, ds.Clamp(cap_mesh, rim))
+    q = problem.unknowns(cap_mesh.X)
+    assert problem.n == 3 * (cap_mesh.n_vertices - len(rim))
+    rng = np.random.default_rng(2)
+    q1 = q + 1e-3 * rng.standard_normal(q.shape)
+    e, g = problem.energy_gradient(q1)
+    d = rng.standard_normal(q.shape)
+    fd = (problem.energy(q1 + 1e-6 * d) - problem.energy(q1 - 1e-6 * d)) / 2e-6
+    assert g @ d == pytest.approx(fd, rel=1e-6)
+    K = problem.hessian(q)
+    lowest = ds.solvers.lowest_eigenvalues(K, 4)
+    np.testing.assert_allclose(lowest, np.linalg.eigvalsh(K.toarray())[:4], rtol=1e-8)
+    assert lowest[0] > 0  # clamped cap at rest is stable

@@ -14,7 +14,11 @@ import time
 from pathlib import Path
 
 # suite name -> module file in validation/
-SUITES = {"ch2": "ch2_verification.py"}
+SUITES = {
+    "ch2": "ch2_verification.py",
+    "ch4": "ch4_tape_spring.py",
+    "ch6": "ch6_neb.py",
+}
 
 
 def _validation_dir() -> Path:
@@ -41,7 +45,8 @@ def _cmd_demo(args) -> int:
 
 def _cmd_validate(args) -> int:
     level = "quick" if args.quick else args.level
-    names = list(SUITES) if args.suite in (None, "all") else [args.suite]
+    available = [name for name, module in SUITES.items() if (_validation_dir() / module).exists()]
+    names = available if args.suite in (None, "all") else [args.suite]
     for name in names:
         if name not in SUITES:
             raise SystemExit(f"unknown suite {name!r}; available: {', '.join(SUITES)}")

@@ -3,6 +3,8 @@
 from .continuation import ContinuationResult, ContinuationStep, continuation
 from .linear import AMGCGSolver, DirectSolver, LinearSolver, get_linear_solver
 from .newton import SolveResult, solve
+from .reduced import ReducedProblem, lowest_eigenvalues
 
 __all__ = ["solve", "SolveResult", "continuation", "ContinuationResult", "ContinuationStep",
-           "LinearSolver", "DirectSolver", "AMGCGSolver", "get_linear_solver"]
+           "LinearSolver", "DirectSolver", "AMGCGSolver", "get_linear_solver", "ReducedProblem",
+           "lowest_eigenvalues"]

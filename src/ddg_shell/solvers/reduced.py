@@ -1,0 +1,81 @@
+"""The energy as a function of the free unknowns ``q`` (``x = x0 + P q``), and stability read-outs.
+
+``ReducedProblem`` is what methods that do not care about shells need (path
+finding, optimizers, eigen-analysis): ``energy(q)``, ``gradient(q)``,
+``hessian(q)`` on the reduced space, plus the maps between ``q`` and positions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..constraints import ConstraintMap
+
+
+class ReducedProblem:
+    """Energy of ``forms`` restricted to the affine space of ``constraints``.
+
+    Parameters
+    ----------
+    forms : Form
+    constraints : as for ``solve`` (None, a constraint, a list or a ConstraintMap).
+
+    The prescribed part ``x0`` is read once at construction; call
+    ``refresh()`` after changing a constraint parameter (e.g. an angle).
+    """
+
+    def __init__(self, forms, constraints=None):
+        self.forms = forms
+        self.cmap = ConstraintMap.of(forms.n_vertices, constraints)
+        self.refresh()
+
+    def refresh(self):
+        """Re-read the prescribed positions from the constraints."""
+        self.x0 = self.cmap.x0()
+
+    @property
+    def n(self) -> int:
+        """Number of free unknowns."""
+        return self.cmap.n_q
+
+    def positions(self, q) -> np.ndarray:
+        """(N, 3) positions of reduced unknowns q."""
+        return self.cmap.positions(q, self.x0)
+
+    def unknowns(self, x) -> np.ndarray:
+        """Reduced unknowns closest to positions x."""
+        return self.cmap.reduce_positions(x, self.x0)
+
+    def energy(self, q) -> float:
+        return self.forms.evaluate(self.positions(q), 0)[0]
+
+    def gradient(self, q) -> np.ndarray:
+        return self.cmap.reduce_vector(self.forms.evaluate(self.positions(q), 1)[1])
+
+    def energy_gradient(self, q):
+        e, g, _ = self.forms.evaluate(self.positions(q), 1)
+        return e, self.cmap.reduce_vector(g)
+
+    def hessian(self, q) -> sp.csr_matrix:
+        return self.cmap.reduce_matrix(self.forms.evaluate(self.positions(q), 2)[2])
+
+
+def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False):
+    """The ``k`` algebraically smallest eigenvalues of the symmetric matrix ``K`` (ascending).
+
+    Shift-invert Lanczos about a small negative shift (``-1e-6`` of the mean
+    |diagonal|) so that eigenvalues near zero, of either sign, converge fast;
+    dense ``eigh`` for small matrices (n <= 1500).
+    """
+    K = sp.csr_matrix(K)
+    n = K.shape[0]
+    k = min(k, n)
+    if n <= 1500:
+        w, v = np.linalg.eigh(K.toarray())
+        return (w[:k], v[:, :k]) if return_vectors else w[:k]
+    sigma = -1e-6 * float(np.abs(K.diagonal()).mean())
+    w, v = spla.eigsh(K, k=k, sigma=sigma, which="LM")
+    order = np.argsort(w)
+    return (w[order], v[:, order]) if return_vectors else w[order]
