@@ -9,26 +9,39 @@ up to ``max_step``; halve it on a failed solve, down to ``min_step``, where
 the driver stops and says why.  With ``stations`` (default: every multiple of
 ``step``) the step is cut so that no station is skipped: every station gets
 a converged state.
+
+With ``checkpoint=path`` the driver saves, atomically after every converged
+step, the step controller, the parameter values, the recorded scalars and the
+current state; started again with the same path it resumes from there and
+produces the same curve as an uninterrupted run.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from ..checkpoint import load_checkpoint, save_checkpoint
 from .newton import SolveResult, reference_positions, solve
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
 class ContinuationStep:
-    """One converged state: parameter ``value``, positions ``x``, the solve and recorded scalars."""
+    """One converged state: parameter ``value``, positions ``x``, the solve and recorded scalars.
+
+    ``x`` is None when states are not kept; ``result`` is None for steps restored from a checkpoint.
+    """
 
     value: float
-    x: np.ndarray
-    result: SolveResult
+    x: np.ndarray | None
+    result: SolveResult | None
     record: dict = field(default_factory=dict)
 
 
@@ -39,6 +52,8 @@ class ContinuationResult:
     reason: str
     time: float
     failed_solves: int = 0
+
+    final_state: np.ndarray | None = None
 
     @property
     def values(self) -> np.ndarray:
@@ -53,7 +68,7 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                  step: float, *, x_init=None, min_step: float | None = None, max_step: float | None = None,
                  grow_after: int = 3, grow_factor: float = 2.0, stations: bool = True,
                  record: Callable | None = None, solve_options: dict | None = None,
-                 verbose: bool = False) -> ContinuationResult:
+                 keep_states: bool = True, checkpoint=None, verbose: bool = False) -> ContinuationResult:
     """March the parameter from ``start`` to ``stop``.
 
     Parameters
@@ -69,6 +84,8 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     stations : if True, every multiple of ``step`` from ``start`` is reached exactly.
     record : callable(x, result, value) -> dict of scalars stored per step.
     solve_options : keyword arguments for ``solve``.
+    keep_states : keep every converged ``x`` in the steps (memory: 24 N bytes per step).
+    checkpoint : path of an ``.npz`` checkpoint written after every step; resumed from if present.
     verbose : print one line per step.
     """
     if not step > 0:
@@ -85,6 +102,17 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     h = step
     successes = 0
     failures = 0
+    run_id = dict(start=float(start), stop=float(stop), step=float(step))
+    if checkpoint is not None and Path(checkpoint).exists():
+        arrays, meta = load_checkpoint(checkpoint)
+        if meta["run"] != run_id:
+            raise ValueError(f"checkpoint {checkpoint} belongs to another run ({meta['run']}); remove it")
+        done, h, successes, failures = meta["done"], meta["h"], meta["successes"], meta["failures"]
+        x = arrays["x"]
+        steps = [ContinuationStep(v, None, None, r) for v, r in zip(meta["values"], meta["records"])]
+        if steps:
+            set_parameter(steps[-1].value)
+        _log.info("resumed continuation from %s at step %d", checkpoint, len(steps))
     while done < span - 1e-12 * max(span, 1.0):
         trial = min(h, span - done)
         if stations:
@@ -97,7 +125,7 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
             done += trial
             x = res.x
             rec = record(x, res, value) if record is not None else {}
-            steps.append(ContinuationStep(value, x.copy(), res, rec))
+            steps.append(ContinuationStep(value, x.copy() if keep_states else None, res, rec))
             successes += 1
             if verbose:
                 print(f"  step {len(steps):4d}: value {value:.6g}, {res.iterations} Newton its, "
@@ -105,6 +133,10 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
             if successes >= grow_after:
                 h = min(h * grow_factor, max_step)
                 successes = 0
+            if checkpoint is not None:
+                save_checkpoint(checkpoint, {"x": x}, dict(
+                    run=run_id, done=done, h=h, successes=successes, failures=failures,
+                    values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
         else:
             failures += 1
             successes = 0
@@ -115,5 +147,10 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                 set_parameter(start + direction * done)
                 return ContinuationResult(steps, False, f"step fell below min_step {min_step:.3g} at "
                                           f"{start + direction * done:.6g} ({res.reason})",
-                                          time.perf_counter() - t0, failures)
-    return ContinuationResult(steps, True, "reached the end of the range", time.perf_counter() - t0, failures)
+                                          time.perf_counter() - t0, failures, x)
+    return ContinuationResult(steps, True, "reached the end of the range", time.perf_counter() - t0, failures, x)
+
+
+def _plain(record: dict) -> dict:
+    """Recorded scalars as JSON-safe Python numbers."""
+    return {k: (float(v) if np.ndim(v) == 0 else np.asarray(v, dtype=float).tolist()) for k, v in record.items()}
