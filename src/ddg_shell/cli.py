@@ -16,8 +16,10 @@ from pathlib import Path
 # suite name -> module file in validation/
 SUITES = {
     "ch2": "ch2_verification.py",
+    "ch3": "ch3_photoactive.py",
     "ch4": "ch4_tape_spring.py",
     "ch6": "ch6_neb.py",
+    "stability": "stability.py",
 }
 
 
