@@ -18,11 +18,20 @@ The edge topology comes from scikit-fem's ``MeshTri`` (``t2f``, ``f2t``).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import MeshError
+
+
+class MeshQualityWarning(UserWarning):
+    """The mesh is usable but something in it costs accuracy or connectivity."""
+
+
+#: smallest interior angle (degrees) below which a face is reported as a sliver
+SLIVER_ANGLE_DEG = 5.0
 
 # skfem's t2f rows are the edges (t0,t1), (t1,t2), (t0,t2); the edge opposite
 # local vertex i is therefore t2f row _T2F_ROW_OPPOSITE[i].
@@ -78,6 +87,8 @@ class ShellMesh:
         if self.check:
             self._validate_geometry()
         self._build_topology()
+        if self.check:
+            self._warn_quality()
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -143,6 +154,67 @@ class ShellMesh:
         if degenerate.any():
             raise MeshError(f"faces {np.nonzero(degenerate)[0][:10].tolist()} have zero area (degenerate)")
 
+    def min_angles(self) -> np.ndarray:
+        """(F,) smallest interior angle of each reference face, in degrees."""
+        X, f = self.X, self.faces
+        angles = []
+        for i in range(3):
+            u = X[f[:, (i + 1) % 3]] - X[f[:, i]]
+            v = X[f[:, (i + 2) % 3]] - X[f[:, i]]
+            cos = np.einsum("ij,ij->i", u, v) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+            angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+        return np.min(angles, axis=0)
+
+    def unreferenced_vertices(self) -> np.ndarray:
+        """Indices of vertices used by no face (they carry no stiffness)."""
+        used = np.zeros(self.n_vertices, dtype=bool)
+        used[self.faces.ravel()] = True
+        return np.nonzero(~used)[0]
+
+    def duplicate_vertices(self, tol: float = 1e-10) -> np.ndarray:
+        """(k, 2) pairs of distinct vertices closer than ``tol`` times the mesh size (a crack in the mesh)."""
+        from scipy.spatial import cKDTree
+
+        size = float(np.max(np.ptp(self.X, axis=0))) if self.n_vertices else 1.0
+        pairs = cKDTree(self.X).query_pairs(tol * size, output_type="ndarray")
+        return pairs.reshape(-1, 2)
+
+    def _warn_quality(self):
+        unused = self.unreferenced_vertices()
+        if unused.size:
+            warnings.warn(f"vertices {unused[:10].tolist()} ({unused.size} in all) belong to no face and carry no "
+                          "stiffness; remove them with mesh.without_unreferenced()", MeshQualityWarning, stacklevel=3)
+        duplicates = self.duplicate_vertices()
+        if duplicates.size:
+            warnings.warn(f"vertex pairs {duplicates[:5].tolist()} ({len(duplicates)} in all) coincide: the mesh is "
+                          "cut there; merge them with mesh.merge_duplicate_vertices()", MeshQualityWarning,
+                          stacklevel=3)
+        angle = self.min_angles()
+        slivers = np.nonzero(angle < SLIVER_ANGLE_DEG)[0]
+        if slivers.size:
+            warnings.warn(f"faces {slivers[:10].tolist()} ({slivers.size} in all) are slivers (smallest angle "
+                          f"{angle.min():.2g} deg < {SLIVER_ANGLE_DEG} deg): curvature there is inaccurate",
+                          MeshQualityWarning, stacklevel=3)
+
+    # ---------------------------------------------------------------- repairs
+    def without_unreferenced(self, check: bool | None = None) -> "ShellMesh":
+        """A copy without vertices that belong to no face (indices compacted)."""
+        keep = np.zeros(self.n_vertices, dtype=bool)
+        keep[self.faces.ravel()] = True
+        new_index = np.cumsum(keep) - 1
+        chart = None if self.chart is None else self.chart[keep]
+        return ShellMesh(self.X[keep], new_index[self.faces], chart=chart, check=self.check if check is None else check)
+
+    def merge_duplicate_vertices(self, tol: float = 1e-10) -> "ShellMesh":
+        """A copy with coincident vertices (closer than ``tol`` x size) merged; collapsed faces are dropped."""
+        target = np.arange(self.n_vertices)
+        for a, b in np.sort(self.duplicate_vertices(tol), axis=1):
+            target[target == target[b]] = target[a]
+        faces = target[self.faces]
+        ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+        loose = ShellMesh(self.X, faces[ok], chart=self.chart, check=False)
+        return loose.without_unreferenced(check=self.check)
+
     def _build_topology(self):
         from skfem import MeshTri
 
@@ -157,12 +229,15 @@ class ShellMesh:
             if (count > 2).any():
                 e = uniq[count > 2][:5]
                 raise MeshError(f"non-manifold edges (shared by more than two faces): {e.tolist()}")
-            directed, dcount = np.unique(np.stack([tail, head], -1).reshape(-1, 2), axis=0, return_counts=True)
+            half_edges = np.stack([tail, head], -1).reshape(-1, 2)
+            directed, dinv, dcount = np.unique(half_edges, axis=0, return_inverse=True, return_counts=True)
             if (dcount > 1).any():
                 e = directed[dcount > 1][:5]
+                culprits = np.unique(np.nonzero(dcount[dinv.ravel()] > 1)[0] // 3)[:10]
                 raise MeshError(
                     "inconsistently oriented faces: edges traversed twice in the same direction "
-                    f"{e.tolist()} (flip faces so neighbours traverse shared edges oppositely)"
+                    f"{e.tolist()} by faces {culprits.tolist()} (flip faces so neighbours traverse shared edges "
+                    "oppositely)"
                 )
         m = MeshTri(np.zeros((2, self.n_vertices)), faces.T.copy(), sort_t=False, validate=False)
         t2f = m.t2f[_T2F_ROW_OPPOSITE].T  # (F, 3): facet opposite local vertex i
