@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import logging
 import sys
 import time
 from pathlib import Path
@@ -64,6 +65,8 @@ def _cmd_validate(args) -> int:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="ddg-shell", description="Discrete Kirchhoff-Love shells")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="log solver progress (every Newton iteration and continuation step)")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="solve the spec's cantilever on a small mesh and compare with Euler-Bernoulli")
     demo.add_argument("--h", type=float, default=0.25, help="target edge length (default 0.25: ~250 vertices)")
@@ -75,6 +78,10 @@ def main(argv=None) -> int:
     val.add_argument("--out", default="reports", help="report folder (default ./reports)")
     val.set_defaults(func=_cmd_validate)
     args = parser.parse_args(argv)
+    if args.verbose:
+        logging.basicConfig(level=logging.DEBUG, format="%(asctime)s %(name)s: %(message)s")
+        for noisy in ("numba", "matplotlib", "PIL"):
+            logging.getLogger(noisy).setLevel(logging.WARNING)
     return args.func(args)
 
 

@@ -127,9 +127,8 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
             rec = record(x, res, value) if record is not None else {}
             steps.append(ContinuationStep(value, x.copy() if keep_states else None, res, rec))
             successes += 1
-            if verbose:
-                print(f"  step {len(steps):4d}: value {value:.6g}, {res.iterations} Newton its, "
-                      f"E = {res.energy:.6e}, neg. pivots {res.negative_pivots}")
+            _report(verbose, f"step {len(steps):4d}: value {value:.6g}, {res.iterations} Newton its, "
+                             f"E = {res.energy:.6e}, neg. pivots {res.negative_pivots}")
             if successes >= grow_after:
                 h = min(h * grow_factor, max_step)
                 successes = 0
@@ -141,14 +140,20 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
             failures += 1
             successes = 0
             h = trial / 2.0
-            if verbose:
-                print(f"  step at {value:.6g} failed ({res.reason}); step -> {h:.3g}")
+            _report(verbose, f"step at {value:.6g} failed ({res.reason}); step -> {h:.3g}")
             if h < min_step:
                 set_parameter(start + direction * done)
                 return ContinuationResult(steps, False, f"step fell below min_step {min_step:.3g} at "
                                           f"{start + direction * done:.6g} ({res.reason})",
                                           time.perf_counter() - t0, failures, x)
     return ContinuationResult(steps, True, "reached the end of the range", time.perf_counter() - t0, failures, x)
+
+
+def _report(verbose: bool, message: str) -> None:
+    """Progress line: always to the logger (INFO), also printed when ``verbose``."""
+    _log.info(message)
+    if verbose:
+        print("  " + message)
 
 
 def _plain(record: dict) -> dict:

@@ -24,6 +24,7 @@ Globalization and safeguards
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -32,6 +33,8 @@ import scipy.sparse as sp
 
 from ..constraints import ConstraintMap, reaction_forces, reaction_moment
 from .linear import get_linear_solver
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -183,9 +186,11 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         history.append(rnorm)
         if at_roundoff and rnorm > 0.5 * previous:
             return result(True, "residual at its round-off floor (stagnated)", it + 1, neg, lin_res)
+        message = (f"newton {it + 1:3d}: |r| = {rnorm:.3e} (tol {tol:.1e}), E = {energy:.10e}, "
+                   f"step {alpha:.3g}, shift {shift:.1e}, neg. pivots {neg}")
+        _log.debug(message)
         if verbose:
-            print(f"  newton {it + 1:3d}: |r| = {rnorm:.3e} (tol {tol:.1e}), E = {energy:.10e}, "
-                  f"step {alpha:.3g}, shift {shift:.1e}, neg. pivots {neg}")
+            print("  " + message)
     return result(False, f"no convergence in {max_iter} iterations", max_iter, neg, lin_res)
 
 
