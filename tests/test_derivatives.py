@@ -40,10 +40,10 @@ def test_density_derivatives(nu):
         p, q, r = Ai[0, 0], Ai[0, 1], Ai[1, 1]
         a = A + 0.3 * np.array([[rng.random(), 0.1], [0.1, rng.random()]])
         m3 = np.array([a[0, 0], a[0, 1], a[1, 1]])
+        A3 = np.array([A[0, 0], A[0, 1], A[1, 1]])
         B3 = rng.standard_normal(3)
         for density, args in (
-            (lambda v, g, h, mode: stretching_density(*v, p, q, r, np.log(np.linalg.det(A)), mat.mu, mat.lam,
-                                                      mode, g, h), m3),
+            (lambda v, g, h, mode: stretching_density(*(v - A3), *A3, p, q, r, mat.mu, mat.lam, mode, g, h), m3),
             (lambda v, g, h, mode: bending_density(*v, p, q, r, mat.mu, mat.lam, mode, g, h), B3),
         ):
             g, H = np.zeros(3), np.zeros((3, 3))
@@ -77,11 +77,26 @@ def test_density_values_match_the_spec():
     h = Ai @ Bm
     Wb_spec = E * nu / (2 * (1 - nu**2)) * np.trace(h) ** 2 + E / (2 * (1 + nu)) * np.trace(h @ h)
     scratch = np.zeros(3), np.zeros((3, 3))
-    Ws = stretching_density(a[0, 0], a[0, 1], a[1, 1], Ai[0, 0], Ai[0, 1], Ai[1, 1],
-                            np.log(np.linalg.det(A)), mat.mu, mat.lam, 0, *scratch)
+    da = a - A
+    Ws = stretching_density(da[0, 0], da[0, 1], da[1, 1], A[0, 0], A[0, 1], A[1, 1], Ai[0, 0], Ai[0, 1], Ai[1, 1],
+                            mat.mu, mat.lam, 0, *scratch)
     Wb = bending_density(Bm[0, 0], Bm[0, 1], Bm[1, 1], Ai[0, 0], Ai[0, 1], Ai[1, 1], mat.mu, mat.lam, 0, *scratch)
     assert Ws == pytest.approx(Ws_spec, rel=1e-13)
     assert Wb == pytest.approx(Wb_spec, rel=1e-13)
+
+
+def test_small_strain_energy_keeps_its_digits():
+    """A 1e-8 strain: W_s matches its quadratic small-strain limit to 1e-6 (no cancellation)."""
+    mat = ds.Material(E=3.0, nu=0.3, thickness=1.0)
+    A = np.array([[1.2, 0.3], [0.3, 0.8]])
+    Ai = np.linalg.inv(A)
+    eps = 1e-8 * np.array([[1.0, 0.4], [0.4, -0.5]])  # Green strain in covariant components
+    da = 2 * eps
+    W = stretching_density(da[0, 0], da[0, 1], da[1, 1], A[0, 0], A[0, 1], A[1, 1], Ai[0, 0], Ai[0, 1], Ai[1, 1],
+                           mat.mu, mat.lam, 0, np.zeros(3), np.zeros((3, 3)))
+    Em = Ai @ eps  # mixed strain
+    W_linear = mat.mu * np.trace(Em @ Em) + 0.5 * mat.lam * np.trace(Em) ** 2
+    assert W == pytest.approx(W_linear, rel=1e-6)
 
 
 @pytest.mark.parametrize("mesh_name", ["cap_mesh", "cylinder_patch_mesh"])

@@ -57,10 +57,11 @@ def test_cylinder_and_sphere_read_curvature_minus_one_over_R():
 
 
 def _convergence_order(history):
-    """Observed order from the last three residuals above the round-off floor."""
-    e = np.asarray(history)
-    above = e[e > 10 * e[-1]]
-    e0, e1, e2 = above[-3:]
+    """Observed order from the last three residuals, dropping a tail that stagnated at round-off."""
+    e = list(history)
+    while len(e) > 3 and e[-1] > 0.5 * e[-2]:
+        e.pop()
+    e0, e1, e2 = e[-3:]
     return np.log(e2 / e1) / np.log(e1 / e0)
 
 

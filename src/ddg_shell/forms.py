@@ -158,9 +158,9 @@ class ShellEnergy(Form):
         A12 = np.einsum("ij,ij->i", E1, E2)
         A22 = np.einsum("ij,ij->i", E2, E2)
         det_A = A11 * A22 - A12**2
-        self.reference_metric = np.column_stack([A11, A12, A22])
+        self.reference_metric = np.ascontiguousarray(np.column_stack([A11, A12, A22]))
         self.ainv = np.ascontiguousarray(np.column_stack([A22, -A12, A11]) / det_A[:, None])
-        self.log_det_A = np.log(det_A)
+        self._ref_edges = np.ascontiguousarray(np.hstack([E1, E2]))
         self.face_area = 0.5 * np.sqrt(det_A)
         self.thickness = self._face_array(thickness, material.thickness, "thickness")
         self.density = self._face_array(density, 1.0, "density", allow_zero=True)
@@ -224,7 +224,7 @@ class ShellEnergy(Form):
             row_stride = np.empty(0, dtype=np.int64)
         mat = self.material
         es, eb = shell_kernel(
-            x, self.mesh.faces, self.mesh.opposite_vertex, self.ainv, self.log_det_A,
+            x, self.mesh.faces, self.mesh.opposite_vertex, self._ref_edges, self.reference_metric, self.ainv,
             self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend, mat.mu, mat.lam, mode,
             grad, data, block_pos, row_stride, face_energy, b_out,
         )
@@ -294,7 +294,7 @@ def _sym(m3):
 
 
 class NodalLoad(Form):
-    """Dead nodal forces: energy ``-sum_i f_i . x_i``.
+    """Dead nodal forces: energy ``-sum_i f_i . (x_i - X_i)`` (the work of the loads from the reference).
 
     Parameters
     ----------
@@ -314,6 +314,7 @@ class NodalLoad(Form):
             raise ValueError("load is not finite")
         self.forces = np.zeros((self.n_vertices, 3))
         np.add.at(self.forces, nodes, force)
+        self._origin = mesh.X  # the potential is measured from the reference (keeps round-off small)
 
     @classmethod
     def total(cls, mesh: ShellMesh, nodes, total_force, weights: str = "uniform") -> "NodalLoad":
@@ -356,7 +357,7 @@ class NodalLoad(Form):
 
     def evaluate(self, x, order=2):
         x = _check_positions(x, self.n_vertices)
-        energy = -float(np.einsum("ij,ij->", self.forces, x))
+        energy = -float(np.einsum("ij,ij->", self.forces, x - self._origin))
         return energy, (-self.forces.copy() if order >= 1 else None), None
 
     def external_force(self):

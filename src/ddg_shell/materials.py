@@ -6,6 +6,9 @@ Densities (spec eqs. 2.5, 2.6), with ``mu = E / (2 (1 + nu))`` and
     W_s(a) = mu/2 (tr(A^-1 a) - 2 - ln det a + ln det A) + lam/2 (J - 1)^2,   J = sqrt(det a / det A)
     W_b(B) = lam/2 (tr(A^-1 B))^2 + mu tr(A^-1 B A^-1 B),                     B = b - b*
 
+``W_s`` is evaluated from the metric change ``da = a - A`` (built from edge
+displacements) so that small strains keep their digits.
+
 Symmetric 2x2 tensors are passed in the 3-entry parameterization
 ``(m11, m12, m22)``; derivatives are with respect to those three entries
 (so the off-diagonal derivative already counts both m12 and m21).
@@ -73,30 +76,60 @@ class Material:
 
 
 @numba.njit(cache=True, inline="always")
-def stretching_density(a11, a12, a22, p, q, r, log_det_A, mu, lam, mode, grad, hess):
-    """W_s at metric ``a`` (3 entries); fills ``grad`` (3,) if mode >= 1 and ``hess`` (3, 3) if mode >= 2.
+def x_minus_log1p(s):
+    """``s - ln(1 + s)`` without cancellation for small |s| (series below 1e-2)."""
+    if abs(s) < 1e-2:
+        # s^2/2 - s^3/3 + ... ; the s^10 term is below 1e-20 relative
+        total = 0.0
+        power = s * s
+        for k in range(2, 10):
+            total += power / k if k % 2 == 0 else -power / k
+            power *= s
+        return total
+    return s - np.log1p(s)
 
-    Returns the density, or +inf when det a <= 0 (an inverted or collapsed face).
+
+@numba.njit(cache=True, inline="always")
+def stretching_density(d11, d12, d22, A11, A12, A22, p, q, r, mu, lam, mode, grad, hess):
+    """W_s at metric ``a = A + da`` given the metric change ``da`` (3 entries); fills ``grad``, ``hess``.
+
+    Written in ``G = A^-1 da`` so that nothing cancels at small strain:
+    ``tr g - 2 - ln det g = tr G - ln(1 + s) = (s - ln(1 + s)) - det G`` with
+    ``s = tr G + det G`` and ``J - 1 = s / (1 + J)``; the gradient uses
+    ``A^-1 - a^-1 = A^-1 da a^-1``.  (The plain formula loses all digits of a
+    1e-7 strain energy: the pinched cylinder and the clamped plate live there.)
+    Derivatives are with respect to the 3 entries of ``a``.  Returns +inf when
+    det a <= 0.
     """
+    a11, a12, a22 = A11 + d11, A12 + d12, A22 + d22
     D = a11 * a22 - a12 * a12
     if not D > 0.0:
         return np.inf
-    trace = p * a11 + 2.0 * q * a12 + r * a22
-    det_A = np.exp(log_det_A)
-    J = np.sqrt(D / det_A)
-    W = 0.5 * mu * (trace - 2.0 - np.log(D) + log_det_A) + 0.5 * lam * (J - 1.0) ** 2
+    trace_G = p * d11 + 2.0 * q * d12 + r * d22
+    det_G = (d11 * d22 - d12 * d12) * (p * r - q * q)
+    s = trace_G + det_G
+    J = np.sqrt(1.0 + s)
+    J_minus_1 = s / (1.0 + J)
+    W = 0.5 * mu * (x_minus_log1p(s) - det_G) + 0.5 * lam * J_minus_1 * J_minus_1
     if mode >= 1:
         dD0, dD1, dD2 = a22, -2.0 * a12, a11
-        tr0, tr1, tr2 = p, 2.0 * q, r
-        cJ = lam * (J - 1.0) * J / (2.0 * D)
-        grad[0] = 0.5 * mu * (tr0 - dD0 / D) + cJ * dD0
-        grad[1] = 0.5 * mu * (tr1 - dD1 / D) + cJ * dD1
-        grad[2] = 0.5 * mu * (tr2 - dD2 / D) + cJ * dD2
+        # M = A^-1 da a^-1 = A^-1 - a^-1
+        t11, t12 = p * d11 + q * d12, p * d12 + q * d22
+        t21, t22 = q * d11 + r * d12, q * d12 + r * d22
+        i11, i12, i22 = a22 / D, -a12 / D, a11 / D
+        M11 = t11 * i11 + t12 * i12
+        M12 = t11 * i12 + t12 * i22
+        M21 = t21 * i11 + t22 * i12
+        M22 = t21 * i12 + t22 * i22
+        cJ = lam * J_minus_1 * J / (2.0 * D)
+        grad[0] = 0.5 * mu * M11 + cJ * dD0
+        grad[1] = 0.5 * mu * (M12 + M21) + cJ * dD1
+        grad[2] = 0.5 * mu * M22 + cJ * dD2
         if mode >= 2:
             dD = (dD0, dD1, dD2)
             # Second derivatives of D: d2D/da11 da22 = 1, d2D/da12^2 = -2.
             c_dd = -0.5 * mu / D + cJ  # multiplies D_kl
-            c_dd_outer = 0.5 * mu / (D * D) + lam * J * J / (4.0 * D * D) - lam * (J - 1.0) * J / (4.0 * D * D)
+            c_dd_outer = 0.5 * mu / (D * D) + lam * J * J / (4.0 * D * D) - lam * J_minus_1 * J / (4.0 * D * D)
             for k in range(3):
                 for m in range(3):
                     hess[k, m] = c_dd_outer * dD[k] * dD[m]

@@ -142,7 +142,7 @@ def _add_normal_hessian(H, slots, z, u, ell, G, Jtu, sigma, Gz, C):
 
 @numba.njit(cache=True)
 def shell_kernel(
-    x, faces, opposite, ainv, log_det_A, bstar, k_stretch, k_bend, mu, lam, mode,
+    x, faces, opposite, ref_edges, ref_metric, ainv, bstar, k_stretch, k_bend, mu, lam, mode,
     grad_out, hess_data, block_pos, row_stride, face_energy, b_out,
 ):
     """Accumulate the shell energy over all faces; returns (stretching, bending) energy.
@@ -151,7 +151,8 @@ def shell_kernel(
     ----------
     x : (N, 3) current positions.
     faces, opposite : (F, 3) int vertex indices and opposite vertices (-1 = boundary).
-    ainv : (F, 3) reference metric inverse (p, q, r); log_det_A : (F,).
+    ref_edges : (F, 6) reference edge vectors E1, E2; ref_metric : (F, 3) A = [Ei . Ej].
+    ainv : (F, 3) reference metric inverse (p, q, r).
     bstar : (F, 3) spontaneous second fundamental form (b11, b12, b22).
     k_stretch, k_bend : (F,) face weights A_e t rho and A_e t^3/12 rho.
     mu, lam : material constants.  mode : 0 energy, 1 + gradient, 2 + Hessian.
@@ -221,10 +222,16 @@ def shell_kernel(
         for c in range(3):
             e1[c] = q[1, c] - q[0, c]
             e2[c] = q[2, c] - q[0, c]
-        a11 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]
-        a12 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2]
-        a22 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2]
-        Ws = stretching_density(a11, a12, a22, p_, q_, r_, log_det_A[f], mu, lam, mode, gW, hW)
+        # metric change from edge displacements u = e - E: da_ab = u_a.E_b + E_a.u_b + u_a.u_b
+        d11 = d12 = d22 = 0.0
+        for c in range(3):
+            E1c, E2c = ref_edges[f, c], ref_edges[f, 3 + c]
+            u1c, u2c = e1[c] - E1c, e2[c] - E2c
+            d11 += u1c * (2.0 * E1c + u1c)
+            d12 += u1c * E2c + E1c * u2c + u1c * u2c
+            d22 += u2c * (2.0 * E2c + u2c)
+        Ws = stretching_density(d11, d12, d22, ref_metric[f, 0], ref_metric[f, 1], ref_metric[f, 2],
+                                p_, q_, r_, mu, lam, mode, gW, hW)
         ell = _triangle_normal(q[0], q[1], q[2], n, dvn, Gn, Jtun, mode >= 2)
         if not np.isfinite(Ws) or ell == 0.0:
             return np.inf, np.inf

@@ -19,7 +19,10 @@ Globalization and safeguards
   scale, by default, the larger of ``|P^T f_ext|`` and the initial residual;
   or, once the residual is below ``stagnation_rtol * force_scale``, when a
   Newton step no longer halves it (its round-off floor: stiff thin shells
-  cannot reach ``rtol = 1e-8`` in double precision).
+  cannot reach ``rtol = 1e-8`` in double precision); or when the Newton
+  decrement ``-dq . r`` is below ``1e-14`` of the energy's magnitude (scale-free:
+  the round-off floor of a thin shell's residual sits far above ``rtol`` times
+  a load that scales with t^3).
 """
 
 from __future__ import annotations
@@ -95,7 +98,8 @@ def reference_positions(forms) -> np.ndarray:
 
 def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: float = 0.0,
           force_scale: float | None = None, max_iter: int = 50, linear_solver=None,
-          max_line_search: int = 30, stagnation_rtol: float = 1e-5, verbose: bool = False) -> SolveResult:
+          max_line_search: int = 30, stagnation_rtol: float = 1e-5, decrement_rtol: float = 1e-14,
+          verbose: bool = False) -> SolveResult:
     """Find an equilibrium (a stationary point, normally a minimum) of ``forms`` under ``constraints``.
 
     Parameters
@@ -107,6 +111,9 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         Initial guess (default: the reference configuration); its constrained
         DOFs are replaced by their prescribed values.
     rtol, atol, force_scale : convergence ``|P^T g| <= max(atol, rtol * force_scale)``.
+    decrement_rtol : converged when the Newton decrement ``-dq . r`` (the energy the
+        quadratic model still expects to gain) is below ``decrement_rtol`` times
+        ``|E_internal| + |W_external|``: further steps cannot change the energy beyond round-off.
     stagnation_rtol : below ``stagnation_rtol * force_scale`` a residual that stops
         decreasing (halving per Newton step) is taken as its round-off floor: converged.
     max_iter : Newton iteration cap.
@@ -139,7 +146,14 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     history.append(rnorm)
     scale = force_scale if force_scale is not None else max(float(np.linalg.norm(f_ext)), rnorm)
     tol = max(atol, rtol * scale)
-    e_roundoff = 1e-12 * (abs(energy) + abs(float(forms.external_force().ravel() @ x.ravel())))
+    f_ext_full = forms.external_force().ravel()
+    x_ref = x.copy() if x_init is None else reference_positions(forms)
+
+    def energy_magnitude():
+        """|E_internal| + |W_external|: the size of the numbers the total energy is made of."""
+        work = abs(float(f_ext_full @ (x - x_ref).ravel()))
+        return abs(energy + work) + work
+
     neg = None
     lin_res = 0.0
     for it in range(max_iter + 1):
@@ -159,6 +173,10 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
                 return result(False, "no descent direction even with a large shift", it, neg, lin_res)
             dq, info = lin.solve(K + shift * sp.identity(K.shape[0], format="csr"), -r)
         slope = float(dq @ r)
+        e_magnitude = energy_magnitude()
+        if shift == 0.0 and -slope <= decrement_rtol * e_magnitude:
+            return result(True, "Newton decrement below the energy's round-off", it, neg, lin_res)
+        e_roundoff = 1e-12 * e_magnitude
         alpha = 1.0
         accepted = False
         for _ in range(max_line_search):
