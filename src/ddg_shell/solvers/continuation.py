@@ -2,8 +2,9 @@
 
 The driver steps a scalar parameter from ``start`` to ``stop``; before each
 solve it calls ``set_parameter(value)`` (which mutates loads or constraints,
-e.g. ``rotation.angle = value``), warm-starts Newton from the previous
-converged state and records the converged state.  Step control (spec 4.2):
+e.g. ``rotation.angle = value``), warm-starts Newton from a secant
+prediction (the last two converged states extrapolated; the last state if
+that fails) and records the converged state.  Step control (spec 4.2):
 grow the step by ``grow_factor`` after ``grow_after`` consecutive successes,
 up to ``max_step``; halve it on a failed solve, down to ``min_step``, where
 the driver stops and says why.  With ``stations`` (default: every multiple of
@@ -68,7 +69,8 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                  step: float, *, x_init=None, min_step: float | None = None, max_step: float | None = None,
                  grow_after: int = 3, grow_factor: float = 2.0, stations: bool = True,
                  record: Callable | None = None, solve_options: dict | None = None,
-                 keep_states: bool = True, checkpoint=None, verbose: bool = False) -> ContinuationResult:
+                 keep_states: bool = True, checkpoint=None, predictor: str = "secant",
+                 verbose: bool = False) -> ContinuationResult:
     """March the parameter from ``start`` to ``stop``.
 
     Parameters
@@ -86,6 +88,9 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     solve_options : keyword arguments for ``solve``.
     keep_states : keep every converged ``x`` in the steps (memory: 24 N bytes per step).
     checkpoint : path of an ``.npz`` checkpoint written after every step; resumed from if present.
+    predictor : "secant" (default) starts Newton from the linear extrapolation of the last two
+        converged states, falling back to the last state if that solve fails; "previous" starts
+        from the last state.
     verbose : print one line per step.
     """
     if not step > 0:
@@ -102,6 +107,9 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     h = step
     successes = 0
     failures = 0
+    if predictor not in ("secant", "previous"):
+        raise ValueError("predictor must be 'secant' or 'previous'")
+    x_prev, trial_prev = None, None
     run_id = dict(start=float(start), stop=float(stop), step=float(step))
     if checkpoint is not None and Path(checkpoint).exists():
         arrays, meta = load_checkpoint(checkpoint)
@@ -109,6 +117,8 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
             raise ValueError(f"checkpoint {checkpoint} belongs to another run ({meta['run']}); remove it")
         done, h, successes, failures = meta["done"], meta["h"], meta["successes"], meta["failures"]
         x = arrays["x"]
+        if "x_prev" in arrays:
+            x_prev, trial_prev = arrays["x_prev"], meta["trial_prev"]
         steps = [ContinuationStep(v, None, None, r) for v, r in zip(meta["values"], meta["records"])]
         if steps:
             set_parameter(steps[-1].value)
@@ -120,9 +130,14 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
             trial = min(trial, next_station - done)
         value = start + direction * (done + trial)
         set_parameter(value)
-        res = solve(forms, constraints, x_init=x, **opts)
+        res = None
+        if predictor == "secant" and x_prev is not None:
+            res = solve(forms, constraints, x_init=x + (x - x_prev) * (trial / trial_prev), **opts)
+        if res is None or not res.converged:
+            res = solve(forms, constraints, x_init=x, **opts)
         if res.converged:
             done += trial
+            x_prev, trial_prev = x, trial
             x = res.x
             rec = record(x, res, value) if record is not None else {}
             steps.append(ContinuationStep(value, x.copy() if keep_states else None, res, rec))
@@ -133,8 +148,8 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                 h = min(h * grow_factor, max_step)
                 successes = 0
             if checkpoint is not None:
-                save_checkpoint(checkpoint, {"x": x}, dict(
-                    run=run_id, done=done, h=h, successes=successes, failures=failures,
+                save_checkpoint(checkpoint, {"x": x, "x_prev": x_prev}, dict(
+                    run=run_id, done=done, h=h, successes=successes, failures=failures, trial_prev=trial_prev,
                     values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
         else:
             failures += 1
