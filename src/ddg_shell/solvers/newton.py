@@ -17,7 +17,8 @@ Globalization and safeguards
   which converges quadratically.
 * Convergence: ``|P^T g|_2 <= max(atol, rtol * force_scale)`` with the force
   scale, by default, the larger of ``|P^T f_ext|`` and the initial residual;
-  or, once the residual is below ``stagnation_rtol * force_scale``, when a
+  or, once the residual is below ``stagnation_rtol * force_scale`` or ten times
+  its round-off floor ``|K dx_ulp|`` (``dx_ulp`` random of size eps |x|), when a
   Newton step no longer halves it (its round-off floor: stiff thin shells
   cannot reach ``rtol = 1e-8`` in double precision); or when the Newton
   decrement ``-dq . r`` is below ``1e-14`` of the energy's magnitude (scale-free:
@@ -114,8 +115,10 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     decrement_rtol : converged when the Newton decrement ``-dq . r`` (the energy the
         quadratic model still expects to gain) is below ``decrement_rtol`` times
         ``|E_internal| + |W_external|``: further steps cannot change the energy beyond round-off.
-    stagnation_rtol : below ``stagnation_rtol * force_scale`` a residual that stops
-        decreasing (halving per Newton step) is taken as its round-off floor: converged.
+    stagnation_rtol : below ``stagnation_rtol * force_scale``, or below ten times the
+        residual's round-off floor ``|K dx_ulp|`` (``dx_ulp`` a random step of size
+        eps |x|: positions are only known that well), a residual that stops decreasing
+        (halving per Newton step, or a failed line search) is at its floor: converged.
     max_iter : Newton iteration cap.
     linear_solver : None, "direct", "amg" or a LinearSolver.
     verbose : print one line per iteration.
@@ -156,12 +159,16 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
 
     neg = None
     lin_res = 0.0
+    signs = np.where(np.random.default_rng(0).random(cmap.n_q) < 0.5, -1.0, 1.0)
     for it in range(max_iter + 1):
         if rnorm <= tol:
             return result(True, "residual below tolerance", it, neg, lin_res)
         if it == max_iter:
             break
         K = cmap.reduce_matrix(hess)
+        # round-off floor of the residual: positions are known to eps |x|, so the gradient to |K dx_ulp|
+        ulp_step = np.finfo(float).eps * float(np.abs(x).max()) * signs[: K.shape[0]]
+        residual_floor = float(np.linalg.norm(K @ ulp_step))
         dq, info = lin.solve(K, -r)
         neg = info.get("negative_pivots")
         lin_res = info.get("residual", 0.0)
@@ -192,7 +199,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
                 if accepted:
                     break
             alpha *= 0.5
-        at_roundoff = rnorm <= stagnation_rtol * scale
+        at_roundoff = rnorm <= max(stagnation_rtol * scale, 10.0 * residual_floor)
         if not accepted:
             if at_roundoff:
                 return result(True, "residual at its round-off floor (line search stagnated)", it, neg, lin_res)
