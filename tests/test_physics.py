@@ -85,3 +85,19 @@ def test_cantilever_tip_deflection_and_quadratic_newton():
     M = result.reaction_moment(band, [0, 0, 0])
     arm = result.x[tip, 0].mean()
     assert M[1] == pytest.approx(-P * arm, rel=1e-6)
+
+
+def test_folded_edges_are_detected(plate_mesh):
+    shell = ds.ShellEnergy(plate_mesh, ds.Material(1.0, 0.3, 0.01))
+    assert len(shell.folded_edges(plate_mesh.X)) == 0
+    x = plate_mesh.X.copy()
+    fold = x[:, 0] > 0.5
+    x[fold, 2] = -(x[fold, 0] - 0.5) * 3.0  # bend the right part down by ~72 deg: no fold past 90
+    x[fold, 0] = 0.5 + (x[fold, 0] - 0.5) * 0.3
+    assert len(shell.folded_edges(x)) == 0
+    x2 = plate_mesh.X.copy()
+    x2[fold, 0] = 0.5 - (x2[fold, 0] - 0.5) * 0.5  # fold the right part back over the left
+    x2[fold, 2] = 0.01
+    pairs = shell.folded_edges(x2)
+    assert len(pairs) > 0
+    assert np.all(plate_mesh.adjacent_face[pairs[:, 0]] .max(axis=1) >= 0)

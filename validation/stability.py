@@ -63,10 +63,7 @@ def condition_number(forms, constraints, x) -> float:
 
 def fold_overs(shell: ds.ShellEnergy, x) -> int:
     """Number of interior edges whose two face normals are more than 90 degrees apart."""
-    mesh = shell.mesh
-    n = mesh.face_normals(x)
-    f, i = np.nonzero(mesh.adjacent_face >= 0)
-    return int(np.count_nonzero(np.einsum("ij,ij->i", n[f], n[mesh.adjacent_face[f, i]]) < 0) // 2)
+    return len(shell.folded_edges(x))
 
 
 def _row(group, case, result, rel_error, condition=np.nan, note=""):

@@ -281,6 +281,22 @@ class ShellEnergy(Form):
         b = self.second_fundamental_form(x)
         return self._mixed(b - self.bstar if relative else b)
 
+    def folded_edges(self, x, max_angle_deg: float = 90.0) -> np.ndarray:
+        """(k, 2) face pairs across interior edges whose normals differ by more than ``max_angle_deg``.
+
+        A fold past 90 degrees between neighbours means the mesh is too coarse
+        for the deformation (or the shell has folded onto itself); at 180
+        degrees the mid-edge normal is undefined and the energy becomes inf.
+        """
+        x = _check_positions(x, self.n_vertices)
+        n = self.mesh.face_normals(x)
+        f, i = np.nonzero(self.mesh.adjacent_face >= 0)
+        g = self.mesh.adjacent_face[f, i]
+        keep = f < g
+        f, g = f[keep], g[keep]
+        folded = np.einsum("ij,ij->i", n[f], n[g]) < np.cos(np.radians(max_angle_deg))
+        return np.column_stack([f[folded], g[folded]])
+
     def principal_curvatures(self, x) -> np.ndarray:
         """(F, 2) principal curvatures of the current surface, eigenvalues of ``a^-1 b``, ascending."""
         a_inv = np.linalg.inv(_sym(self.metric(x)))
