@@ -11,9 +11,9 @@ eigenvalues of K by Sylvester's law of inertia).
   K's inertia.  Works for indefinite K.
 * ``PardisoSolver``: Intel MKL PARDISO through ``pypardiso`` (extra ``[fast]``),
   symmetric-indefinite factorization (``mtype = -2``) of the upper triangle,
-  2-3x faster than SuperLU on the shell Hessians measured in
-  ``benchmarks/``; it reports the inertia (``iparm[22]``).  Picked by default
-  when installed.
+  2-3x faster than SuperLU on shell Hessians above ~30k DOFs (measured in
+  ``benchmarks/``); it reports the inertia (``iparm[22]``).  ``AutoSolver``
+  (the default) uses it above 30k DOFs when installed, SuperLU below.
 * ``AMGCGSolver``: pyamg smoothed-aggregation preconditioned CG for large SPD
   systems (optional dependency ``pyamg``).  CG needs SPD matrices; for an
   indefinite K it reports failure (``info["converged"] = False``) and the
@@ -138,16 +138,41 @@ class AMGCGSolver(LinearSolver):
                    "converged": flag == 0 and bool(np.all(np.isfinite(x)))}
 
 
+class AutoSolver(LinearSolver):
+    """SuperLU below ``threshold`` unknowns, PARDISO above (when installed).
+
+    Measured on this 2-core machine (benchmarks/bench_linear.py): below ~30k
+    DOFs SuperLU is as fast as PARDISO and PARDISO's threads only cost
+    (they are 5x slower than SuperLU when the cores are oversubscribed);
+    above, PARDISO's nested-dissection factorization is 2-3x faster.
+    """
+
+    name = "auto"
+
+    def __init__(self, threshold: int = 30000):
+        self.threshold = threshold
+        self._direct = DirectSolver()
+        self._pardiso = None
+
+    def solve(self, K, rhs):
+        if K.shape[0] < self.threshold or not pardiso_available():
+            return self._direct.solve(K, rhs)
+        if self._pardiso is None:
+            self._pardiso = PardisoSolver()
+        return self._pardiso.solve(K, rhs)
+
+
 def get_linear_solver(solver=None) -> LinearSolver:
     """Pick a backend.
 
-    ``None``/"auto": PARDISO when ``pypardiso`` is installed, else SuperLU;
+    ``None``/"auto": SuperLU for small systems, PARDISO above 30k DOFs when ``pypardiso``
+    is installed (``AutoSolver``);
     "direct"/"superlu": SuperLU; "pardiso"; "amg"/"amg-cg": pyamg CG; or a LinearSolver instance.
     """
     if isinstance(solver, LinearSolver):
         return solver
     if solver in (None, "auto"):
-        return PardisoSolver() if pardiso_available() else DirectSolver()
+        return AutoSolver()
     if solver in ("direct", "superlu"):
         return DirectSolver()
     if solver == "pardiso":

@@ -58,6 +58,9 @@ class SolveResult:
     time : wall time in seconds.
     negative_pivots : negative eigenvalue count of the last unshifted reduced Hessian (None if unknown).
     tolerance : the residual tolerance used.
+    linear_residual : relative residual of the last linear solve.
+    timings : seconds spent in "assembly" (energy, gradient, Hessian), "reduce" (P^T H P),
+        "linear" (factorization + solve) and "line_search" (trial energies).
     """
 
     x: np.ndarray
@@ -72,6 +75,7 @@ class SolveResult:
     negative_pivots: int | None = None
     tolerance: float = 0.0
     linear_residual: float = 0.0
+    timings: dict = field(default_factory=dict)
 
     def reactions(self, nodes) -> np.ndarray:
         """(k, 3) support forces on the shell at ``nodes``."""
@@ -131,14 +135,22 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     x_start = reference_positions(forms) if x_init is None else np.asarray(x_init, dtype=np.float64)
     q = cmap.reduce_positions(x_start, x0)
     x = cmap.positions(q, x0)
-    energy, grad, hess = forms.evaluate(x, 2)
+    timings = dict(assembly=0.0, reduce=0.0, linear=0.0, line_search=0.0)
+
+    def timed(key, fun, *args):
+        t0 = time.perf_counter()
+        out = fun(*args)
+        timings[key] += time.perf_counter() - t0
+        return out
+
+    energy, grad, hess = timed("assembly", forms.evaluate, x, 2)
     history = []
 
     def result(converged, reason, it, neg=None, lin_res=0.0):
         return SolveResult(x=x, q=q, converged=converged, reason=reason, iterations=it,
                            residual_history=history, energy=energy, gradient=grad,
                            time=time.perf_counter() - t_start, negative_pivots=neg, tolerance=tol,
-                           linear_residual=lin_res)
+                           linear_residual=lin_res, timings=timings)
 
     tol = 0.0
     if not np.isfinite(energy):
@@ -165,11 +177,11 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             return result(True, "residual below tolerance", it, neg, lin_res)
         if it == max_iter:
             break
-        K = cmap.reduce_matrix(hess)
+        K = timed("reduce", cmap.reduce_matrix, hess)
         # round-off floor of the residual: positions are known to eps |x|, so the gradient to |K dx_ulp|
         ulp_step = np.finfo(float).eps * float(np.abs(x).max()) * signs[: K.shape[0]]
         residual_floor = float(np.linalg.norm(K @ ulp_step))
-        dq, info = lin.solve(K, -r)
+        dq, info = timed("linear", lin.solve, K, -r)
         neg = info.get("negative_pivots")
         lin_res = info.get("residual", 0.0)
         shift = 0.0
@@ -178,7 +190,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             shift = 1e-6 * diag_mean if shift == 0.0 else 10.0 * shift
             if shift > 1e6 * diag_mean:
                 return result(False, "no descent direction even with a large shift", it, neg, lin_res)
-            dq, info = lin.solve(K + shift * sp.identity(K.shape[0], format="csr"), -r)
+            dq, info = timed("linear", lin.solve, K + shift * sp.identity(K.shape[0], format="csr"), -r)
         slope = float(dq @ r)
         e_magnitude = energy_magnitude()
         if shift == 0.0 and -slope <= decrement_rtol * e_magnitude:
@@ -189,12 +201,12 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         for _ in range(max_line_search):
             q_try = q + alpha * dq
             x_try = cmap.positions(q_try, x0)
-            e_try = forms.evaluate(x_try, 0)[0]
+            e_try = timed("line_search", forms.evaluate, x_try, 0)[0]
             if np.isfinite(e_try):
                 if e_try <= energy + 1e-4 * alpha * slope + e_roundoff:
                     accepted = True
                 elif alpha == 1.0 and abs(e_try - energy) <= 1e3 * e_roundoff:
-                    g_try = cmap.reduce_vector(forms.evaluate(x_try, 1)[1])
+                    g_try = cmap.reduce_vector(timed("line_search", forms.evaluate, x_try, 1)[1])
                     accepted = np.linalg.norm(g_try) <= 0.5 * rnorm
                 if accepted:
                     break
@@ -205,7 +217,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
                 return result(True, "residual at its round-off floor (line search stagnated)", it, neg, lin_res)
             return result(False, "line search failed to decrease the energy", it, neg, lin_res)
         q, x = q_try, x_try
-        energy, grad, hess = forms.evaluate(x, 2)
+        energy, grad, hess = timed("assembly", forms.evaluate, x, 2)
         r = cmap.reduce_vector(grad)
         previous, rnorm = rnorm, float(np.linalg.norm(r))
         history.append(rnorm)
