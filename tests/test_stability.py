@@ -20,6 +20,9 @@ def test_thin_shells_converge_to_the_same_scaled_answer():
     for t_over_L in ("0.01", "0.001", "0.0001", "1e-05"):  # the plate converges down to t/(2R) = 1e-5
         row = rows[f"plate t/(2R)={t_over_L}"]
         assert row["converged"], row["note"]
+    # never a false convergence: whatever reports converged is near the reference (66-vertex strip: 6.7 %)
+    for row in rows.values():
+        assert not row["converged"] or row["rel_error"] < 0.1, row
     errors = [rows[f"plate t/(2R)={t}"]["rel_error"] for t in ("0.01", "0.001", "0.0001", "1e-05")]
     assert max(errors) - min(errors) < 5e-3  # thickness-independent once scaled
 

@@ -121,8 +121,9 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         ``|E_internal| + |W_external|``: further steps cannot change the energy beyond round-off.
     stagnation_rtol : below ``stagnation_rtol * force_scale``, or below ten times the
         residual's round-off floor ``|K dx_ulp|`` (``dx_ulp`` a random step of size
-        eps |x|: positions are only known that well), a residual that stops decreasing
-        (halving per Newton step, or a failed line search) is at its floor: converged.
+        eps |x|: positions are only known that well) with a Newton decrement below
+        1e-8 of the energy's magnitude, a residual that stops decreasing (halving per
+        Newton step, or a failed line search) is at its floor: converged.
     max_iter : Newton iteration cap.
     linear_solver : None, "direct", "amg" or a LinearSolver.
     verbose : print one line per iteration.
@@ -211,7 +212,11 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
                 if accepted:
                     break
             alpha *= 0.5
-        at_roundoff = rnorm <= max(stagnation_rtol * scale, 10.0 * residual_floor)
+        # at the floor: small against the load, or within 10x the round-off floor while the
+        # Newton model expects no energy gain worth having (guards against stiff-direction noise
+        # hiding a soft-direction residual)
+        at_roundoff = rnorm <= stagnation_rtol * scale or (
+            rnorm <= 10.0 * residual_floor and -slope <= 1e-8 * e_magnitude)
         if not accepted:
             if at_roundoff:
                 return result(True, "residual at its round-off floor (line search stagnated)", it, neg, lin_res)
