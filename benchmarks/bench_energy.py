@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/bench_energy.py [--sizes 2000 20000 200000]
 
-Prints seconds and microseconds per face (best of repeats) on a curved,
+Prints CPU seconds and microseconds per face (best of repeats) on a curved,
 randomly perturbed cylindrical patch, the first Hessian call (which builds
 the sparsity pattern) separately from repeat calls, and the ratio to a
 single-threaded C++ implementation of the same formulation on this machine
@@ -22,11 +22,13 @@ CPP_US_PER_FACE = {"energy": 0.13, "energy+grad": 1.0, "energy+grad+hess": 23.0}
 
 
 def best_time(fun, repeats):
+    """Best process CPU time over repeats (the kernels are single-threaded, so CPU time is the
+    uncontended run time even when other processes share the cores)."""
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fun()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
@@ -49,9 +51,9 @@ def main(argv=None):
         shell = ds.ShellEnergy(mesh, mat)
         x = mesh.X + 1e-3 * np.random.default_rng(0).standard_normal(mesh.X.shape)
         F = mesh.n_faces
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         shell.evaluate(x, 2)
-        first = time.perf_counter() - t0
+        first = time.process_time() - t0
         for name, order in (("energy", 0), ("energy+grad", 1), ("energy+grad+hess", 2)):
             t = best_time(lambda: shell.evaluate(x, order), args.repeats)
             cpp = CPP_US_PER_FACE[name]

@@ -195,6 +195,7 @@ def shell_kernel(
     gB = np.empty(3)
     hB = np.empty((3, 3))
     g_loc = np.empty(18)
+    Kg = np.empty(18)
     H = np.empty((18, 18))
     Sv = np.empty(3)
     tri_slots = np.empty(3, dtype=np.int64)
@@ -392,10 +393,13 @@ def shell_kernel(
                         for c in range(3):
                             for cc in range(3):
                                 H[3 * u + c, 3 * v + cc] += tu * tv * Hee[al, c, be, cc]
-        # bending: Gauss-Newton part sum_ij K_ij grad s_i grad s_j^T
+        # bending: Gauss-Newton part sum_i grad s_i (sum_j K_ij grad s_j)^T; grad s_i lives on the
+        # blocks q0, q1, q2, p_i only
         for i in range(3):
             if not has[i]:
                 continue
+            for t in range(18):
+                Kg[t] = 0.0
             for j2 in range(3):
                 if not has[j2]:
                     continue
@@ -404,14 +408,14 @@ def shell_kernel(
                     for ll in range(3):
                         Kij += _JBS[kk, i] * hB[kk, ll] * _JBS[ll, j2]
                 Kij *= kb
-                if Kij == 0.0:
-                    continue
                 for t in range(18):
-                    gt = Kij * gs[i, t]
-                    if gt == 0.0:
-                        continue
+                    Kg[t] += Kij * gs[j2, t]
+            for v in range(4):
+                row0 = 3 * (v if v < 3 else 3 + i)
+                for c in range(3):
+                    gt = gs[i, row0 + c]
                     for u in range(18):
-                        H[t, u] += gt * gs[j2, u]
+                        H[row0 + c, u] += gt * Kg[u]
         # bending: curvature of s_i, sum_i c_i d2 s_i (Wv = sum_i c_i w_i from the gradient)
         for i in range(3):
             if not has[i]:
@@ -423,7 +427,7 @@ def shell_kernel(
             si = s[i]
             for v in range(4):
                 sv = 3 * (v if v < 3 else 3 + i)
-                for w in range(4):
+                for w in range(v, 4):  # symmetric in (v, c) <-> (w, cc): upper blocks, mirrored
                     sw = 3 * (w if w < 3 else 3 + i)
                     for c in range(3):
                         for cc in range(3):
@@ -432,9 +436,10 @@ def shell_kernel(
                                 + Gm[i, v, 1, c] * Gm[i, w, 1, cc]
                                 + Gm[i, v, 2, c] * Gm[i, w, 2, cc]
                             )
-                            H[sv + c, sw + cc] += ci * (
-                                -(gd[i, v, c] * gr[i, w, cc] + gr[i, v, c] * gd[i, w, cc]) / r - si * GmG
-                            )
+                            val = ci * (-(gd[i, v, c] * gr[i, w, cc] + gr[i, v, c] * gd[i, w, cc]) / r - si * GmG)
+                            H[sv + c, sw + cc] += val
+                            if w > v:
+                                H[sw + cc, sv + c] += val
                 # grad(d)^T Gm + Gm^T grad(d): d = q_i - q_j
                 for c in range(3):
                     for cc in range(3):
