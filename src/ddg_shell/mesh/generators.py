@@ -43,7 +43,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from ..errors import MeshError
-from .shell_mesh import ShellMesh
+from .shell_mesh import ShellMesh, locality_order
 
 __all__ = [
     "strip",
@@ -349,7 +349,12 @@ def _check_angle(name, value, upper, upper_text):
 
 
 def _shell(X, tris, chart):
-    return ShellMesh(X, tris, chart=chart, check=True)
+    """The ShellMesh in a memory-friendly numbering (see ``locality_order``)."""
+    perm, order = locality_order(len(X), tris)
+    inverse = np.empty(len(X), dtype=np.int64)
+    inverse[perm] = np.arange(len(X))
+    chart = None if chart is None else np.asarray(chart)[perm]
+    return ShellMesh(np.asarray(X)[perm], inverse[np.asarray(tris)][order], chart=chart, check=True)
 
 
 # ----------------------------------------------------------------- generators

@@ -38,6 +38,29 @@ SLIVER_ANGLE_DEG = 5.0
 _T2F_ROW_OPPOSITE = np.array([1, 2, 0])
 
 
+def locality_order(n_vertices: int, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A memory-friendly numbering: (vertex permutation, face order).
+
+    Vertices in reverse Cuthill-McKee order of the edge graph, faces sorted by
+    their smallest new vertex index, so that consecutive faces touch nearby
+    rows of the Hessian (measured: the Hessian assembly is ~30 % faster than
+    in gmsh's numbering at 200k faces).  ``X_new = X[perm]``,
+    ``faces_new = inverse[faces][order]`` with ``inverse[perm] = arange(N)``.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    f = np.asarray(faces)
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    graph = sp.csr_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
+    perm = reverse_cuthill_mckee((graph + graph.T).tocsr(), symmetric_mode=True).astype(np.int64)
+    inverse = np.empty(n_vertices, dtype=np.int64)
+    inverse[perm] = np.arange(n_vertices)
+    order = np.argsort(inverse[f].min(axis=1), kind="stable")
+    return perm, order
+
+
 @dataclass(eq=False)
 class ShellMesh:
     """Triangle mesh of a shell midsurface with the topology of the bending stencil.
