@@ -213,11 +213,19 @@ def full_turn(level):
     theta = np.radians(run.values)
     M_ref = EI * theta / (L - 2 * w_band)
     err = np.max(np.abs(run.series("M") / M_ref - 1)) if run.steps else np.inf
-    its = sum(s.result.iterations for s in run.steps)
-    fake = _Summary(run.completed, its, run.time, run.steps[-1].result.linear_residual if run.steps else np.nan)
-    return [_row("extreme", "strip end turned 360 deg", fake, err, np.nan,
-                 f"{len(run.steps)} steps, {run.failed_solves} halvings; reached {run.values[-1] if run.steps else 0:g}"
-                 f" deg; max fold-overs {max(run.series('folds')) if run.steps else 0}; {run.reason}")]
+    reached = run.values[-1] if run.steps else 0.0
+    return [_continuation_row("strip end turned 360 deg", run, err, f"reached {reached:g} deg")]
+
+
+def _continuation_row(case, run, rel_error, detail):
+    """Table row of a continuation run: converged = completed with finite energies at every step."""
+    energies = [s_.result.energy for s_ in run.steps]
+    ok = run.completed and bool(np.all(np.isfinite(energies)))
+    summary = _Summary(ok, sum(s_.result.iterations for s_ in run.steps), run.time,
+                       run.steps[-1].result.linear_residual if run.steps else np.nan)
+    folds = max(run.series("folds")) if run.steps else 0
+    return _row("extreme", case, summary, rel_error, np.nan,
+                f"{len(run.steps)} steps, {run.failed_solves} halvings; {detail}; max fold-overs {folds}; {run.reason}")
 
 
 def crumpled_disc(level):
@@ -230,14 +238,10 @@ def crumpled_disc(level):
         load.forces = base * f
 
     run = ds.continuation(set_factor, p.forms, p.constraints, 0.0, 1e6, step=1e6 / 20, min_step=1e6 / 20 / 2**12,
-                          record=lambda x, res, f: {"w": tip_deflection(p, x), "folds": fold_overs(p.shell, x),
-                                                    "E": res.energy})
-    ok = run.completed and np.all(np.isfinite(run.series("E")))
-    its = sum(s.result.iterations for s in run.steps)
+                          record=lambda x, res, f: {"w": tip_deflection(p, x), "folds": fold_overs(p.shell, x)})
     w = run.series("w")
-    return [_row("extreme", "disc crumpled by 1e6 x P", _Summary(ok, its, run.time, np.nan), np.nan, np.nan,
-                 f"{len(run.steps)} steps, {run.failed_solves} halvings; w/t = {w[-1] / 0.01 if len(w) else 0:.1f}; "
-                 f"max fold-overs {max(run.series('folds')) if run.steps else 0}; {run.reason}")]
+    return [_continuation_row("disc crumpled by 1e6 x P", run, np.nan,
+                              f"w/t = {w[-1] / p.info['t'] if len(w) else 0:.1f}")]
 
 
 def everted_cap(level):
@@ -254,15 +258,11 @@ def everted_cap(level):
         push.displacement[:] = (0.0, 0.0, -d)
 
     run = ds.continuation(set_depth, shell, [ds.Clamp(mesh, rim), push], 0.0, depth, step=depth / 20,
-                          record=lambda x, res, d: {"F": res.reactions(apex)[0, 2], "folds": fold_overs(shell, x),
-                                                    "E": res.energy})
-    ok = run.completed and np.all(np.isfinite(run.series("E")))
-    its = sum(s.result.iterations for s in run.steps)
-    F = run.series("F")
-    return [_row("extreme", "cap everted by apex displacement", _Summary(ok, its, run.time, np.nan), np.nan, np.nan,
-                 f"{len(run.steps)} steps, {run.failed_solves} halvings; apex pushed {run.values[-1] if run.steps else 0:.2f}"
-                 f" of {depth:.2f}; force range [{F.min() if len(F) else 0:.3g}, {F.max() if len(F) else 0:.3g}]; "
-                 f"max fold-overs {max(run.series('folds')) if run.steps else 0}; {run.reason}")]
+                          record=lambda x, res, d: {"F": res.reactions(apex)[0, 2], "folds": fold_overs(shell, x)})
+    F = run.series("F") if run.steps else np.zeros(1)
+    pushed = run.values[-1] if run.steps else 0.0
+    return [_continuation_row("cap everted by apex displacement", run, np.nan,
+                              f"apex pushed {pushed:.2f} of {depth:.2f}; force range [{F.min():.3g}, {F.max():.3g}]")]
 
 
 def _markdown(rows) -> str:
