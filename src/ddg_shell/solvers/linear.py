@@ -11,9 +11,9 @@ eigenvalues of K by Sylvester's law of inertia).
   K's inertia.  Works for indefinite K.
 * ``PardisoSolver``: Intel MKL PARDISO through ``pypardiso`` (extra ``[fast]``),
   symmetric-indefinite factorization (``mtype = -2``) of the upper triangle,
-  2-3x faster than SuperLU on shell Hessians above ~30k DOFs (measured in
+  2-5x faster than SuperLU on shell Hessians of ~40k DOFs (measured in
   ``benchmarks/``); it reports the inertia (``iparm[22]``).  ``AutoSolver``
-  (the default) uses it above 30k DOFs when installed, SuperLU below.
+  (the default) uses it above 10k DOFs when installed, SuperLU below.
 * ``AMGCGSolver``: pyamg smoothed-aggregation preconditioned CG for large SPD
   systems (optional dependency ``pyamg``).  CG needs SPD matrices; for an
   indefinite K it reports failure (``info["converged"] = False``) and the
@@ -141,15 +141,18 @@ class AMGCGSolver(LinearSolver):
 class AutoSolver(LinearSolver):
     """SuperLU below ``threshold`` unknowns, PARDISO above (when installed).
 
-    Measured on this 2-core machine (benchmarks/bench_linear.py): below ~30k
-    DOFs SuperLU is as fast as PARDISO and PARDISO's threads only cost
-    (they are 5x slower than SuperLU when the cores are oversubscribed);
-    above, PARDISO's nested-dissection factorization is 2-3x faster.
+    Measured on this 2-core machine (benchmarks/bench_linear.py, loaded by
+    other jobs): at ~10k DOFs SuperLU and PARDISO are within 2x of each other
+    either way (cantilever 0.36 vs 0.57 s, plate 0.78 vs 0.37 s) and PARDISO's
+    threads cost the most when the cores are oversubscribed (5x slower than
+    SuperLU on 2.5k DOFs); at ~40k DOFs PARDISO is 1.7x (cantilever), 3.5x
+    (plate) and 5.3x (pinched cylinder) faster.  pyamg-CG is 10-100x slower on
+    these thin-shell Hessians (hundreds of iterations) and is never the default.
     """
 
     name = "auto"
 
-    def __init__(self, threshold: int = 30000):
+    def __init__(self, threshold: int = 10000):
         self.threshold = threshold
         self._direct = DirectSolver()
         self._pardiso = None
@@ -165,7 +168,7 @@ class AutoSolver(LinearSolver):
 def get_linear_solver(solver=None) -> LinearSolver:
     """Pick a backend.
 
-    ``None``/"auto": SuperLU for small systems, PARDISO above 30k DOFs when ``pypardiso``
+    ``None``/"auto": SuperLU for small systems, PARDISO above 10k DOFs when ``pypardiso``
     is installed (``AutoSolver``);
     "direct"/"superlu": SuperLU; "pardiso"; "amg"/"amg-cg": pyamg CG; or a LinearSolver instance.
     """
