@@ -35,6 +35,7 @@ def _load_suite(name: str):
                          "tree: clone the repository and install it with `pip install -e .`")
     spec = importlib.util.spec_from_file_location(f"ddg_validation_{name}", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses and pickling look the module up by name
     spec.loader.exec_module(module)
     return module
 

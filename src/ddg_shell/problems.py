@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import mesh as meshes
-from .constraints import Clamp, band_nodes
+from .constraints import Clamp, band_nodes, rotation_matrix
 from .forms import Form, NodalLoad, ShellEnergy
 from .materials import Material
 from .mesh.shell_mesh import ShellMesh
@@ -123,29 +123,215 @@ def patch_test(h: float = 0.25, *, L: float = 10.0, b: float = 1.0, t: float = 0
 
 
 def pinched_cylinder(h: float = 30.0, *, R: float = 300.0, L: float = 600.0, t: float = 3.0, E: float = 3e6,
-                     nu: float = 0.3, P: float = 1.0, w_ref: float = 1.82488e-5,
+                     nu: float = 0.3, P: float = 1.0, w_ref: float = 1.82488e-5, model: str = "full",
                      structured: bool = False) -> Problem:
-    """Pinched cylinder, full model (spec 2.4, Table 2.3).
+    """Pinched cylinder (spec 2.4, Table 2.3): full model or its 1/8 symmetry model.
 
     Axis y, ``y in [0, L]``; radial point loads ``P`` pinch the diameter at
     ``(0, L/2, +R)`` (force -z) and ``(0, L/2, -R)`` (force +z).  Rigid
     diaphragms: ``u_x = u_z = 0`` on the single end rows ``y = 0`` and ``y = L``,
-    axial displacement free.  The remaining rigid axial translation is removed
-    by ``u_y = 0`` at the two load nodes, which lie on the symmetry plane
-    ``y = L/2`` where the exact solution has ``u_y = 0`` (so it adds no
-    restraint).  ``reference`` is ``w_ref`` (length units), the radial
-    deflection magnitude under the load (Cirak et al.); ``measure_nodes`` are
-    the two load nodes.
+    axial displacement free.  ``reference`` is ``w_ref`` (length units), the
+    radial deflection magnitude under the load (Cirak et al.); ``measure_nodes``
+    are the load nodes (``radial_deflection`` reads them).
+
+    model
+        ``"full"``: the periodic gmsh cylinder mesh (``mesh.cylinder``).  The
+        rigid axial translation left by the diaphragms is removed by
+        ``u_y = 0`` at the two load nodes: they lie on the symmetry plane
+        ``y = L/2``, where the exact solution has ``u_y = 0``, so this adds no
+        restraint.
+        ``"mirrored"``: the same full model on a mirror-symmetric mesh, an
+        octant mesh reflected in the planes x = 0, z = 0 and y = L/2.
+        ``"octant"``: the 1/8 model on that mesh's octant ``x, z >= 0,
+        y <= L/2`` (see ``_octant_model``); load ``P / 4`` at ``(0, L/2, R)``.
+        It gives the ``"mirrored"`` answer with about 1/8 of the unknowns.
     """
-    mesh = meshes.cylinder(R, L, h, axis="y", structured=structured)
+    material = Material(E, nu, t)
+    info = dict(R=R, L=L, t=t, E=E, nu=nu, P=P, model=model)
+    if model == "octant":
+        mesh, density, constraints, load, full = _octant_model(R, L, h, structured)
+        shell = ShellEnergy(mesh, material, density=density)
+        forms = shell + NodalLoad(mesh, load, (0.0, 0.0, -P / 4.0))
+        info.update(n_vertices_full=full.n_vertices, n_real_faces=int(density.sum()), full_mesh=full)
+        return Problem("pinched_cylinder", mesh, shell, forms, constraints, w_ref, load, info=info)
+    if model == "full":
+        mesh = meshes.cylinder(R, L, h, axis="y", structured=structured)
+    elif model == "mirrored":
+        mesh = _mirrored_cylinder_mesh(R, L, h, structured)
+    else:
+        raise ValueError(f"model must be 'full', 'mirrored' or 'octant'; got {model!r}")
     load = meshes.vertices_near(mesh, [(0.0, L / 2, R), (0.0, L / 2, -R)], tol=1e-6 * R)
     y = mesh.X[:, 1]
     ends = np.nonzero(np.isclose(y, 0.0, atol=1e-9 * L) | np.isclose(y, L, atol=1e-9 * L))[0]
-    shell = ShellEnergy(mesh, Material(E, nu, t))
+    shell = ShellEnergy(mesh, material)
     forms = shell + NodalLoad(mesh, load, [(0.0, 0.0, -P), (0.0, 0.0, P)])
     constraints = [Clamp(mesh, ends, components=(0, 2)), Clamp(mesh, load, components=(1,))]
-    return Problem("pinched_cylinder", mesh, shell, forms, constraints, w_ref, load,
-                   info=dict(R=R, L=L, t=t, E=E, nu=nu, P=P, ends=ends))
+    info.update(n_vertices_full=mesh.n_vertices, ends=ends)
+    return Problem("pinched_cylinder", mesh, shell, forms, constraints, w_ref, load, info=info)
+
+
+# ------------------------------------------------------------- symmetry helpers of the pinched cylinder
+def _octant_mesh(R: float, L: float, h: float, structured: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Octant ``phi in [0, pi/2]`` (x, z >= 0), ``y in [0, L/2]`` of the cylinder with axis y.
+
+    A ``cylindrical_patch`` (``phi in [-pi/4, pi/4]``) rotated by pi/4 about y;
+    coordinates on the planes x = 0 and z = 0 are snapped to exactly zero.
+    Returns positions (N, 3) and outward-oriented faces (F, 3).
+    """
+    patch = meshes.cylindrical_patch(R, np.pi / 2, L / 2, h, structured=structured)
+    X = patch.X @ rotation_matrix((0.0, 1.0, 0.0), np.pi / 4).T
+    tol = 1e-9 * R
+    X[np.abs(X[:, 0]) < tol, 0] = 0.0
+    X[np.abs(X[:, 2]) < tol, 2] = 0.0
+    return X, patch.faces
+
+
+def _mirror(X: np.ndarray, faces: np.ndarray, axis: int, centre: float, tol: float):
+    """The mesh plus its mirror image in the plane ``X[:, axis] = centre`` (vertices on the plane shared).
+
+    The mirrored faces are reversed so that both halves keep outward normals.
+    """
+    on_plane = np.abs(X[:, axis] - centre) <= tol
+    off = np.nonzero(~on_plane)[0]
+    X_mirror = X[off].copy()
+    X_mirror[:, axis] = 2.0 * centre - X_mirror[:, axis]
+    index = np.arange(len(X))
+    index[off] = len(X) + np.arange(len(off))
+    return np.vstack([X, X_mirror]), np.vstack([faces, index[faces][:, [0, 2, 1]]])
+
+
+def _mirrored_cylinder_mesh(R: float, L: float, h: float, structured: bool) -> ShellMesh:
+    """Closed cylinder mesh with the three mirror symmetries of the pinched-cylinder problem."""
+    X, faces = _octant_mesh(R, L, h, structured)
+    tol = 1e-9 * R
+    for axis, centre in ((0, 0.0), (2, 0.0), (1, L / 2)):
+        X, faces = _mirror(X, faces, axis, centre, tol)
+    return ShellMesh(X, faces)
+
+
+class MirrorImages:
+    """Constraint: ghost vertices that move as mirror images of one real vertex.
+
+    ``x_g = X_g + S_g (x_p - X_p)`` with ``S_g = diag(signs[g])`` (entries +-1),
+    for the real vertex ``node`` (p) and its ``ghosts`` (g).  Components of p in
+    ``fixed`` stay at the reference, for p and its images; every other
+    component is one shared unknown.  Implements the constraint protocol of
+    ``ConstraintMap`` (``claimed_dofs``, ``prescribed``, ``columns``).
+    """
+
+    def __init__(self, mesh: ShellMesh, node: int, ghosts, signs, fixed=()):
+        self.mesh = mesh
+        self.nodes = np.concatenate([[int(node)], np.asarray(ghosts, dtype=np.int64)])
+        self.signs = np.vstack([np.ones((1, 3)), np.asarray(signs, dtype=np.float64).reshape(-1, 3)])
+        self.free = [c for c in range(3) if c not in set(fixed)]
+
+    def claimed_dofs(self) -> np.ndarray:
+        return (3 * self.nodes[:, None] + np.arange(3)[None, :]).ravel()
+
+    def prescribed(self) -> np.ndarray:
+        return self.mesh.X[self.nodes].ravel()
+
+    def columns(self) -> list[np.ndarray]:
+        cols = []
+        for c in self.free:
+            col = np.zeros((len(self.nodes), 3))
+            col[:, c] = self.signs[:, c]
+            cols.append(col.ravel())
+        return cols
+
+
+def _octant_model(R: float, L: float, h: float, structured: bool):
+    """1/8 pinched-cylinder model on the octant of the mirrored mesh, with one ghost layer.
+
+    Real faces are those of the octant ``x, z > 0, y < L/2``.  Ghost faces, the
+    neighbours of real faces across the symmetry planes, carry zero energy
+    (density 0) and exist only to supply the mid-edge normals of the real
+    faces on those planes (a plane edge without them would act as a hinge):
+    their vertices are mirror images of real vertices (``MirrorImages``).
+    Symmetry: ``u_x = 0`` on x = 0, ``u_z = 0`` on z = 0, ``u_y = 0`` on
+    y = L/2; diaphragm ``u_x = u_z = 0`` on y = 0.
+
+    Returns ``(mesh, density (F,), constraints, load node (1,), the full mirrored mesh)``.
+    """
+    full = _mirrored_cylinder_mesh(R, L, h, structured)
+    mesh, density = _octant_with_ghost_layer(full, L)
+    constraints = _octant_constraints(mesh, L, R)
+    load = np.array([meshes.vertices_near(mesh, [0.0, L / 2, R], tol=1e-6 * R)])
+    return mesh, density, constraints, load, full
+
+
+def _octant_with_ghost_layer(full: ShellMesh, L: float) -> tuple[ShellMesh, np.ndarray]:
+    """Sub-mesh of the octant's faces plus their edge neighbours outside it; density 1 (real) or 0 (ghost)."""
+    centroid = full.X[full.faces].mean(axis=1)
+    real = (centroid[:, 0] > 0) & (centroid[:, 2] > 0) & (centroid[:, 1] < L / 2)
+    ghost = np.zeros(full.n_faces, bool)
+    neighbours = full.adjacent_face[real]
+    ghost[neighbours[neighbours >= 0]] = True
+    keep = np.nonzero(real | ghost)[0]
+    used, faces = np.unique(full.faces[keep], return_inverse=True)
+    return ShellMesh(full.X[used], faces.reshape(-1, 3)), real[keep].astype(float)
+
+
+def _octant_constraints(mesh: ShellMesh, L: float, R: float) -> list:
+    """Mirror-image constraints for the ghost vertices and clamps for the symmetry planes and the diaphragm."""
+    from scipy.spatial import cKDTree
+
+    tol = 1e-9 * R
+    X = mesh.X
+    images, signs = _octant_images(X, L, tol)
+    is_ghost = (signs < 0).any(axis=1)
+    real_nodes = np.nonzero(~is_ghost)[0]
+    ghost_nodes = np.nonzero(is_ghost)[0]
+    dist, k = cKDTree(X[real_nodes]).query(images[ghost_nodes])
+    if dist.max() > 1e-6 * R:
+        raise RuntimeError("octant model: a ghost vertex has no mirror partner (mesh not mirror symmetric)")
+    fixed = _octant_fixed_components(X, L, tol)
+    ghosts_of = {}
+    for g, p in zip(ghost_nodes, real_nodes[k]):
+        ghosts_of.setdefault(int(p), []).append(g)
+    constraints = [MirrorImages(mesh, p, gs, signs[gs], np.nonzero(fixed[p])[0]) for p, gs in ghosts_of.items()]
+    plain = ~is_ghost
+    plain[list(ghosts_of)] = False
+    for pattern in {tuple(np.nonzero(row)[0]) for row in fixed[plain] if row.any()}:
+        nodes = np.nonzero(plain & (fixed == np.isin(np.arange(3), pattern)).all(axis=1))[0]
+        constraints.append(Clamp(mesh, nodes, components=pattern))
+    return constraints
+
+
+def _octant_images(X: np.ndarray, L: float, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mirror images in the octant ``x, z >= 0, y <= L/2`` of positions X (N, 3), and the signs (N, 3) used."""
+    signs = np.column_stack([np.where(X[:, 0] < -tol, -1.0, 1.0), np.where(X[:, 1] > L / 2 + tol, -1.0, 1.0),
+                             np.where(X[:, 2] < -tol, -1.0, 1.0)])
+    images = np.column_stack([np.abs(X[:, 0]), L / 2 - np.abs(X[:, 1] - L / 2), np.abs(X[:, 2])])
+    return images, signs
+
+
+def octant_to_full(problem: Problem, x: np.ndarray) -> tuple[ShellMesh, np.ndarray]:
+    """Unfold an octant-model state onto the full mirrored mesh.
+
+    Returns the full mesh and its (N_full, 3) positions ``X + S u_partner``,
+    each vertex displaced as the mirror image of its octant partner.
+    """
+    from scipy.spatial import cKDTree
+
+    full, L, R = problem.info["full_mesh"], problem.info["L"], problem.info["R"]
+    images, signs = _octant_images(full.X, L, 1e-9 * R)
+    mesh = problem.mesh
+    real = np.nonzero(problem.shell.density > 0)[0]
+    real_nodes = np.unique(mesh.faces[real])
+    _, k = cKDTree(mesh.X[real_nodes]).query(images)
+    u = x[real_nodes[k]] - mesh.X[real_nodes[k]]
+    return full, full.X + signs * u
+
+
+def _octant_fixed_components(X: np.ndarray, L: float, tol: float) -> np.ndarray:
+    """(N, 3) bool: components fixed by the symmetry planes and the y = 0 diaphragm."""
+    fixed = np.zeros((len(X), 3), bool)
+    fixed[np.abs(X[:, 0]) <= tol, 0] = True
+    fixed[np.abs(X[:, 2]) <= tol, 2] = True
+    fixed[np.abs(X[:, 1] - L / 2) <= tol, 1] = True
+    fixed[np.abs(X[:, 1]) <= tol] |= np.array([True, False, True])
+    return fixed
 
 
 def radial_deflection(problem: Problem, x: np.ndarray) -> float:
@@ -207,3 +393,4 @@ def cantilever_demo(h: float = 0.25, verbose: bool = True) -> dict:
         print(f"  Euler-Bernoulli w_ref = P L_eff^3 / (3 E I) = {problem.reference:.6e} (L_eff = {i['L_eff']:.3f})")
         print(f"  ratio w_num / w_ref = {out['ratio']:.4f}, relative error {100 * out['rel_error']:.2f} %")
     return out
+

@@ -1,0 +1,122 @@
+"""Convergence tables and acceptance checks for validation reports (Markdown and CSV).
+
+A table is a list of row dicts plus a list of ``Column``s saying which key to
+show, under which header and in which format.  Markdown gets the formatted
+values; CSV gets every value at full precision so the figures can be re-read.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Column:
+    """One table column: row-dict ``key``, ``header`` text and a format spec (e.g. ``".4f"``, ``".3e"``)."""
+
+    key: str
+    header: str
+    fmt: str = ""
+
+
+@dataclass
+class Check:
+    """An acceptance check: ``passed`` is True/False, or None when the run did not reach the mesh it needs."""
+
+    name: str
+    criterion: str
+    measured: str
+    passed: bool | None
+    note: str = ""
+
+    @property
+    def verdict(self) -> str:
+        return {True: "PASS", False: "FAIL", None: "not run"}[self.passed]
+
+
+def format_value(value, fmt: str = "") -> str:
+    """Format one cell: ``None``/NaN as an em dash, bools as yes/no, else ``format(value, fmt)``."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    try:
+        return format(value, fmt)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def markdown_table(rows: list[dict], columns: list[Column]) -> str:
+    """A GitHub-flavoured Markdown table of ``rows`` (missing keys show as an em dash).
+
+    Columns whose first value is a number are right-aligned, others left-aligned.
+    """
+    first = rows[0] if rows else {}
+    align = ["---:" if _is_number(first.get(c.key)) else ":---" for c in columns]
+    lines = ["| " + " | ".join(c.header for c in columns) + " |", "|" + "|".join(align) + "|"]
+    for row in rows:
+        lines.append("| " + " | ".join(format_value(row.get(c.key), c.fmt) for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def write_csv(rows: list[dict], columns: list[Column], path) -> None:
+    """Write ``rows`` as CSV with the column keys as header (full-precision values)."""
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow([c.key for c in columns])
+        for row in rows:
+            writer.writerow(["" if row.get(c.key) is None else repr(_plain(row.get(c.key))) for c in columns])
+
+
+def _plain(value):
+    """numpy scalars as Python numbers (so ``repr`` prints a bare number)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def write_table(rows: list[dict], columns: list[Column], stem) -> str:
+    """Write ``stem.md`` and ``stem.csv``; return the Markdown text."""
+    stem = Path(stem)
+    text = markdown_table(rows, columns)
+    stem.with_suffix(".md").write_text(text + "\n")
+    write_csv(rows, columns, stem.with_suffix(".csv"))
+    return text
+
+
+def checks_table(checks: list[Check]) -> str:
+    """Markdown table of acceptance checks with their verdicts."""
+    rows = [dict(verdict=c.verdict, name=c.name, criterion=c.criterion, measured=c.measured, note=c.note)
+            for c in checks]
+    return markdown_table(rows, [Column("verdict", "verdict"), Column("name", "check"),
+                                 Column("criterion", "criterion"), Column("measured", "measured"),
+                                 Column("note", "note")])
+
+
+def observed_order(h, error) -> float:
+    """Least-squares slope ``p`` of ``log(error) = p log(h) + c`` (needs two or more points).
+
+    ``h`` is a mesh size (any length unit), ``error`` a positive relative error.
+    """
+    h, error = np.asarray(h, float), np.asarray(error, float)
+    if len(h) < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(h), np.log(error), 1)[0])
+
+
+def nearest_row(rows, n_vertices: int, key: int = 0):
+    """The row (a sequence, ``row[key]`` a vertex count) nearest to ``n_vertices`` on a log scale."""
+    return min(rows, key=lambda r: abs(math.log(r[key] / n_vertices)))
+
+
+def is_monotone(values, increasing: bool = True) -> bool:
+    """Whether ``values`` are strictly monotone (increasing or decreasing)."""
+    d = np.diff(np.asarray(values, float))
+    return bool(np.all(d > 0) if increasing else np.all(d < 0))

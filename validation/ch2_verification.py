@@ -1,0 +1,686 @@
+"""Chapter 2 verification (spec section 2.4): patch test, cantilever, pinched cylinder, clamped plate.
+
+Run as ``ddg-shell validate ch2 [--level quick|full] [--out DIR]``; the CLI
+calls ``run(level, out_dir)``, which writes ``DIR/ch2/`` (tables as Markdown
+and CSV, PNG plots, VTU deformed shapes, ``report.md``) and returns True when
+every acceptance check that the level reaches passes.
+
+Published figures are read at run time from ``thesis_targets.json`` (keys
+``ch2_*``), looked up as ``shared/reference/thesis_targets.json`` in this
+file's folder or any folder above it, or named by ``$DDG_SHELL_TARGETS``.
+
+Set-up choices (also stated in the report):
+
+* Band clamps are two triangle rows wide (``w_band = 2 x mean edge``).  The
+  fixed-width variant of the strip benchmarks keeps ``w_band`` at its value on
+  the coarsest mesh of the sequence (h = 0.5), so ``L_eff`` is the same on
+  every mesh.
+* The pinched cylinder is solved as a 1/8 model (``model="octant"``) on an
+  octant mesh mirrored into a full cylinder; a ghost layer of mirrored faces
+  gives the symmetry-plane edges their bending stiffness.  The check table
+  shows, on the coarse meshes, that it reproduces the full model on the same
+  mirrored mesh, and lists the full model on the periodic gmsh mesh too.
+* Every solve is ``ds.solve`` (Newton with line search) from the reference
+  configuration with its default tolerances and linear solver.
+
+(No ``from __future__ import annotations`` here: the CLI executes this file
+without registering it in ``sys.modules``, and ``dataclasses`` then fails on
+string annotations.)
+"""
+
+import json
+import os
+import platform
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import ddg_shell as ds
+from ddg_shell import problems as pb
+from ddg_shell.constraints import ConstraintMap
+from ddg_shell.post import (Check, Column, checks_table, convergence_plot, deformed_shape_plot, error_time_plot,
+                            is_monotone, nearest_row, observed_order, profile_plot, trajectory_plot, write_table)
+
+
+@dataclass(frozen=True)
+class Levels:
+    """Target edge lengths of each mesh sequence (halved per level)."""
+
+    strip: tuple          # cantilever strip, L = 10
+    plate: tuple          # disc, R = 1
+    cylinder: tuple       # octant model of the pinched cylinder, R = 300
+    cylinder_mirrored: tuple  # the full model on the same mirrored meshes (symmetry check)
+    cylinder_periodic: tuple  # the full model on the periodic gmsh meshes (second mesh family)
+
+
+LEVELS = {
+    "smoke": Levels(strip=(0.5, 0.25), plate=(0.2, 0.1), cylinder=(60.0, 30.0), cylinder_mirrored=(60.0,),
+                    cylinder_periodic=(60.0,)),  # for the tests
+    "quick": Levels(strip=(0.5, 0.25, 0.125, 0.0625, 0.03125), plate=(0.2, 0.1, 0.05, 0.025, 0.0125),
+                    cylinder=(60.0, 30.0, 15.0, 7.5, 3.75), cylinder_mirrored=(60.0, 30.0, 15.0),
+                    cylinder_periodic=(60.0, 30.0, 15.0, 7.5)),
+    "full": Levels(strip=(0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625),
+                   plate=(0.2, 0.1, 0.05, 0.025, 0.0125, 0.00625),
+                   cylinder=(60.0, 30.0, 15.0, 7.5, 3.75, 1.875), cylinder_mirrored=(60.0, 30.0, 15.0, 7.5),
+                   cylinder_periodic=(60.0, 30.0, 15.0, 7.5, 3.75)),
+}
+PICTURE_MAX_VERTICES = 25_000  # PNG pictures from the finest mesh up to this size (matplotlib speed)
+VTU_MAX_VERTICES = 100_000  # VTU files from the finest mesh up to this size (file size)
+QUICK_BUDGET_S = 300.0
+
+
+# ----------------------------------------------------------------------------- reference data
+def targets_path() -> Path:
+    """Location of ``thesis_targets.json`` ($DDG_SHELL_TARGETS, else shared/reference/ above this file)."""
+    if os.environ.get("DDG_SHELL_TARGETS"):
+        return Path(os.environ["DDG_SHELL_TARGETS"])
+    here = Path(__file__).resolve()
+    for folder in here.parents:
+        candidate = folder / "shared" / "reference" / "thesis_targets.json"
+        if candidate.exists():
+            return candidate
+    raise FileNotFoundError("thesis_targets.json not found (set DDG_SHELL_TARGETS)")
+
+
+def load_targets() -> dict:
+    """The ``ch2_*`` entries of the thesis targets, rows as dicts keyed by the JSON's column names."""
+    data = json.loads(targets_path().read_text())
+    out = {}
+    for key, entry in data.items():
+        if key.startswith("ch2_"):
+            entry = dict(entry)
+            entry["table"] = [dict(zip(entry["columns"], row)) for row in entry["rows"]]
+            out[key] = entry
+    return out
+
+
+def thesis_row(target: dict, n_vertices: int) -> dict:
+    """The thesis row with the vertex count nearest to ``n_vertices``."""
+    return nearest_row(target["table"], n_vertices, key="n_verts")
+
+
+# ----------------------------------------------------------------------------- solving
+def free_dofs(problem: pb.Problem) -> int:
+    """Number of free unknowns after the constraints."""
+    return ConstraintMap.of(problem.mesh.n_vertices, problem.constraints).n_q
+
+
+def newton(problem: pb.Problem, measure) -> dict:
+    """Newton solve from the reference state; the state, ``measure(problem, x)`` and solver statistics."""
+    t0 = time.perf_counter()
+    result = problem.solve()
+    load = float(np.linalg.norm(problem.forms.external_force()))
+    return dict(x=result.x, value=measure(problem, result.x), its=result.iterations, converged=result.converged,
+                reason=result.reason, t_solve=time.perf_counter() - t0, residual=result.residual_history[-1] / load)
+
+
+def level_row(problem: pb.Problem, h: float, t_build: float) -> dict:
+    """Columns every benchmark shares: sizes and the build time."""
+    return dict(n_verts=problem.mesh.n_vertices, h=problem.mesh.mean_edge_length(), h_target=h,
+                dofs=free_dofs(problem), t_build=t_build)
+
+
+def finish_row(row: dict, ratio: float, t_start: float) -> dict:
+    row.update(ratio=ratio, rel_err=abs(ratio - 1.0), time=time.perf_counter() - t_start)
+    return row
+
+
+def progress(name: str, row: dict) -> None:
+    """One line per mesh level."""
+    its = f", {row['its']} Newton its" if row.get("its") is not None else ""
+    conv = "" if row.get("converged", True) else " NOT CONVERGED"
+    print(f"  [ch2] {name:<28} h={row['h_target']:<9g} {row['n_verts']:>7} vertices {row['dofs']:>7} DOFs  "
+          f"ratio {row['ratio']:.5f} (err {100 * row['rel_err']:.3f} %){its}, {row['time']:.1f} s{conv}", flush=True)
+
+
+@dataclass
+class State:
+    """A deformed configuration kept for the VTU file and the picture."""
+
+    mesh: ds.ShellMesh
+    x: np.ndarray
+    n_verts: int
+    info: dict
+
+
+def keep_states(states: list, mesh, x, info=None) -> None:
+    """Keep the state of a level if it may be written (VTU or picture) later; ``info``: the problem's set-up."""
+    if mesh.n_vertices <= VTU_MAX_VERTICES:
+        plain = {k: v for k, v in (info or {}).items() if np.isscalar(v)}
+        states.append(State(mesh, np.array(x), mesh.n_vertices, plain))
+
+
+# ----------------------------------------------------------------------------- benchmarks
+def continuum_stretch_energy(info: dict) -> float:
+    """Stretching energy of the imposed beam field of eq. 2.12 in the continuum (energy units).
+
+    Along the beam ``(1 + u')^2 + w'^2 = 1 + w'^4 / 4``: the von Karman
+    correction removes the stretch to second order only.  ``W_s`` of the
+    strip with ``g = diag(1 + w'^4/4, 1)`` and nu = 0, integrated over x.
+    """
+    L_eff, E, t, b, P = info["L_eff"], info["E"], info["t"], info["b"], info["P"]
+    s = np.linspace(0.0, L_eff, 20001)
+    slope = P / (2 * E * b * t**3 / 12) * s * (2 * L_eff - s)
+    g = 1.0 + slope**4 / 4.0
+    mu = E / (2 * (1 + info["nu"]))
+    return float(t * b * np.trapezoid(mu / 2 * (g - 1.0 - np.log(g)), s))
+
+
+def run_patch_test(hs, band_width=None, label="variable band"):
+    """Patch test rows (energy of the imposed beam positions) and the kept states."""
+    rows, states = [], []
+    for h in hs:
+        t0 = time.perf_counter()
+        problem = pb.patch_test(h, band_width=band_width)
+        x = problem.info["positions"]
+        row = level_row(problem, h, time.perf_counter() - t0)
+        W_stretch, W_bend = problem.shell.energy_parts(x)
+        W_num = W_stretch + W_bend
+        row.update(w_band=problem.info["w_band"], L_eff=problem.info["L_eff"], W_num=W_num, W_ana=problem.reference,
+                   W_stretch=W_stretch, W_bend=W_bend, stretch_over_bend=W_stretch / W_bend,
+                   W_stretch_beam=continuum_stretch_energy(problem.info))
+        rows.append(finish_row(row, W_num / problem.reference, t0))
+        keep_states(states, problem.mesh, x)
+        progress(f"patch test ({label})", row)
+    return rows, states
+
+
+def run_cantilever(hs, band_width=None, label="variable band"):
+    """Cantilever rows (Newton solve vs Euler-Bernoulli with L_eff) and the kept states."""
+    rows, states = [], []
+    for h in hs:
+        t0 = time.perf_counter()
+        problem = pb.cantilever(h, band_width=band_width)
+        row = level_row(problem, h, time.perf_counter() - t0)
+        sol = newton(problem, pb.tip_deflection)
+        row.update(w_band=problem.info["w_band"], L_eff=problem.info["L_eff"], w_num=sol["value"],
+                   w_ana=problem.reference, **_solver_columns(sol))
+        rows.append(finish_row(row, sol["value"] / problem.reference, t0))
+        keep_states(states, problem.mesh, sol["x"], problem.info)
+        progress(f"cantilever ({label})", row)
+    return rows, states
+
+
+def run_plate(hs):
+    """Clamped circular plate rows (centre deflection vs Kirchhoff with R_eff) and the kept states."""
+    rows, states = [], []
+    for h in hs:
+        t0 = time.perf_counter()
+        problem = pb.clamped_plate(h)
+        row = level_row(problem, h, time.perf_counter() - t0)
+        sol = newton(problem, pb.tip_deflection)
+        free = np.setdiff1d(np.arange(problem.mesh.n_vertices), problem.info["rim"])
+        row.update(w_band=problem.info["w_band"], R_eff=problem.info["R_eff"], w_num=sol["value"],
+                   w_ana=problem.reference, r_free=float(np.linalg.norm(problem.mesh.X[free, :2], axis=1).max()),
+                   **_solver_columns(sol))
+        rows.append(finish_row(row, sol["value"] / problem.reference, t0))
+        keep_states(states, problem.mesh, sol["x"], problem.info)
+        progress("clamped plate", row)
+    return rows, states
+
+
+def run_cylinder(hs, model="octant", keep=True):
+    """Pinched cylinder rows (|w| under the load vs w_ref) and, with ``keep``, the (full-mesh) states."""
+    rows, states = [], []
+    for h in hs:
+        t0 = time.perf_counter()
+        problem = pb.pinched_cylinder(h, model=model)
+        row = level_row(problem, h, time.perf_counter() - t0)
+        row.update(n_verts=problem.info["n_vertices_full"], n_model=problem.mesh.n_vertices, model=model)
+        sol = newton(problem, pb.radial_deflection)
+        row.update(abs_w=abs(sol["value"]), w_ref=problem.reference, **_solver_columns(sol))
+        rows.append(finish_row(row, abs(sol["value"]) / problem.reference, t0))
+        if keep and row["n_verts"] <= VTU_MAX_VERTICES:
+            keep_states(states, *(pb.octant_to_full(problem, sol["x"]) if model == "octant"
+                                  else (problem.mesh, sol["x"])))
+        progress(f"pinched cylinder ({model})", row)
+    return rows, states
+
+
+def _solver_columns(sol: dict) -> dict:
+    return {k: sol[k] for k in ("its", "converged", "reason", "t_solve", "residual")}
+
+
+# ----------------------------------------------------------------------------- tables
+COMMON_TAIL = [Column("dofs", "DOFs"), Column("its", "Newton its"), Column("time", "wall time [s]", ".2f")]
+THESIS_COLS = [Column("thesis_n", "thesis n_verts"), Column("thesis_ratio", "thesis ratio", ".4f")]
+PATCH_COLS = [Column("n_verts", "n_verts"), Column("h", "h (mean edge)", ".4g"), Column("w_band", "w_band", ".4g"),
+              Column("W_num", "W_num", ".4e"), Column("W_ana", "W_ana", ".4e"), Column("ratio", "W_num/W_ana", ".4f"),
+              Column("rel_err", "rel. err.", ".2%"), Column("W_stretch", "W_stretch", ".3e"),
+              Column("W_bend", "W_bend", ".4e"), Column("stretch_over_bend", "W_stretch/W_bend", ".2e"),
+              *THESIS_COLS, Column("dofs", "DOFs"), Column("time", "wall time [s]", ".2f")]
+CANTILEVER_COLS = [Column("n_verts", "n_verts"), Column("h", "h (mean edge)", ".4g"),
+                   Column("w_band", "w_band", ".4g"), Column("L_eff", "L_eff", ".4f"), Column("w_num", "w_num", ".5e"),
+                   Column("w_ana", "w_ana", ".5e"), Column("ratio", "w_num/w_ana", ".5f"),
+                   Column("rel_err", "rel. err.", ".3%"), *THESIS_COLS, *COMMON_TAIL]
+PLATE_COLS = [Column("n_verts", "n_verts"), Column("h", "h (mean edge)", ".4g"), Column("w_band", "w_band", ".4g"),
+              Column("R_eff", "R_eff", ".4f"), Column("r_free", "outermost free node r", ".4f"),
+              Column("w_num", "w_num", ".5e"), Column("w_ana", "w_ana", ".5e"),
+              Column("ratio", "w_num/w_ana", ".5f"), Column("rel_err", "rel. err.", ".3%"), *THESIS_COLS,
+              *COMMON_TAIL]
+CYLINDER_COLS = [Column("n_verts", "n_verts (full mesh)"), Column("n_model", "model vertices"),
+                 Column("h", "h (mean edge)", ".4g"), Column("abs_w", "abs(w)", ".5e"),
+                 Column("ratio", "abs(w)/w_ref", ".5f"), Column("rel_err", "rel. err.", ".3%"), *THESIS_COLS,
+                 *COMMON_TAIL]
+SOLVER_COLS = [Column("n_verts", "n_verts"), Column("converged", "converged"), Column("reason", "stop reason"),
+               Column("residual", "final abs(r)/abs(f)", ".1e"),
+               Column("t_build", "mesh+setup [s]", ".2f"), Column("t_solve", "solve [s]", ".2f")]
+
+
+def add_thesis_columns(rows: list, target: dict) -> None:
+    """Attach the thesis ratio at the nearest vertex count to each row."""
+    for row in rows:
+        ref = thesis_row(target, row["n_verts"])
+        row.update(thesis_n=ref["n_verts"], thesis_ratio=ref["ratio"])
+
+
+def thesis_h(row: dict) -> float:
+    """Mean edge length of a thesis row (the tables give h, the mean edge, or w_band = 2 h)."""
+    if "h" in row:
+        return row["h"]
+    if "mean_edge" in row:
+        return row["mean_edge"]
+    return row["w_band"] / 2.0
+
+
+# ----------------------------------------------------------------------------- plots and pictures
+def plot_benchmark(out: Path, name: str, series: list, target: dict, L_char: float, fit: int, title: str) -> dict:
+    """Convergence and error-vs-time plots; returns the observed orders of the fitted series."""
+    curves = [dict(label=s["label"], x=[L_char / r["h"] for r in s["rows"]], y=[r["rel_err"] for r in s["rows"]],
+                   fit=min(fit, len(s["rows"]))) for s in series]
+    thesis = target["table"]
+    curves.append(dict(label="thesis", style="reference", x=[L_char / thesis_h(r) for r in thesis],
+                       y=[abs(r["ratio"] - 1) for r in thesis]))
+    orders = convergence_plot(out / f"{name}_convergence.png", curves, title=title,
+                              xlabel=f"L_char / h  (L_char = {L_char:g})")
+    error_time_plot(out / f"{name}_error_vs_time.png",
+                    [dict(label=s["label"], x=[r["time"] for r in s["rows"]], y=[r["rel_err"] for r in s["rows"]])
+                     for s in series], title=f"{title}: error vs wall time")
+    return orders
+
+
+def write_shape(out: Path, name: str, states: list, magnify, label: str, view=(25.0, -60.0)) -> dict:
+    """VTU of the finest kept state and a PNG of the finest state small enough to draw."""
+    files = {}
+    if not states:
+        return files
+    finest = states[-1]
+    u = finest.x - finest.mesh.X
+    ds.mesh.write_vtu(out / f"{name}_deformed.vtu", finest.mesh, finest.x,
+                      point_data={"displacement_magnitude": np.linalg.norm(u, axis=1)})
+    files["vtu"] = (f"{name}_deformed.vtu", finest.n_verts)
+    pic = picture_state(states)
+    scale = magnify(pic) if callable(magnify) else magnify
+    deformed_shape_plot(out / f"{name}_deformed.png", pic.mesh, pic.x, magnify=scale, label=label,
+                        title=f"{name}, {pic.n_verts} vertices", view=view)
+    files["png"] = (f"{name}_deformed.png", pic.n_verts)
+    return files
+
+
+def picture_state(states: list) -> State:
+    """The finest kept state small enough to draw."""
+    return ([s for s in states if s.n_verts <= PICTURE_MAX_VERTICES] or states[:1])[-1]
+
+
+def cantilever_profile(out: Path, states: list) -> str:
+    """Nodal deflection vs x against the Euler-Bernoulli curve; returns the PNG name."""
+    st = picture_state(states)
+    i = st.info
+    s = np.linspace(0.0, i["L_eff"], 200)
+    w = i["P"] * s**2 * (3 * i["L_eff"] - s) / (6 * i["E"] * i["b"] * i["t"] ** 3 / 12)
+    name = "cantilever_profile.png"
+    profile_plot(out / name, st.mesh.X[:, 0], -(st.x - st.mesh.X)[:, 2],
+                 reference=(s + i["w_band"], w, "Euler-Bernoulli, clamped at x = w_band"), xlabel="x",
+                 ylabel="-u_z", title=f"Cantilever deflection, {st.n_verts} vertices (all nodes)")
+    return name
+
+
+def plate_profile(out: Path, states: list) -> str:
+    """Nodal deflection vs radius against the Kirchhoff curve for R_eff; returns the PNG name."""
+    st = picture_state(states)
+    i = st.info
+    R, D = i["R_eff"], i["E"] * i["t"] ** 3 / (12 * (1 - i["nu"] ** 2))
+    r = np.linspace(1e-6, R, 300)
+    w = i["P"] / (16 * np.pi * D) * (R**2 - r**2 + 2 * r**2 * np.log(r / R))
+    name = "clamped_plate_profile.png"
+    profile_plot(out / name, np.linalg.norm(st.mesh.X[:, :2], axis=1), -(st.x - st.mesh.X)[:, 2],
+                 reference=(r, w, "Kirchhoff, clamped at R_eff"), xlabel="r", ylabel="-u_z",
+                 title=f"Clamped plate deflection, {st.n_verts} vertices (all nodes)")
+    return name
+
+
+def auto_magnify(state: State, fraction: float = 0.1) -> float:
+    """Magnification making the largest displacement ``fraction`` of the model size (one significant digit)."""
+    u = np.linalg.norm(state.x - state.mesh.X, axis=1).max()
+    raw = fraction * np.ptp(state.mesh.X, axis=0).max() / u
+    return float(f"{raw:.0e}")
+
+
+# ----------------------------------------------------------------------------- acceptance
+def row_near(rows: list, n_vertices: int, factor: float = 1.6):
+    """The row whose vertex count is within ``factor`` of ``n_vertices`` (nearest), or None."""
+    if not rows:
+        return None
+    row = min(rows, key=lambda r: abs(np.log(r["n_verts"] / n_vertices)))
+    return row if abs(np.log(row["n_verts"] / n_vertices)) <= np.log(factor) else None
+
+
+def error_check(name: str, rows: list, n_vertices: int, limit: float, quantity: str = "rel. error",
+                note: str = "") -> Check:
+    """Relative error below ``limit`` on the mesh nearest ``n_vertices`` (not run if the level has none).
+
+    ``note`` is shown only when the check fails.
+    """
+    row = row_near(rows, n_vertices)
+    criterion = f"{quantity} < {100 * limit:g} % at ~{n_vertices:,} vertices"
+    if row is None:
+        return Check(name, criterion, "no mesh of that size at this level", None)
+    passed = bool(row["rel_err"] < limit)
+    return Check(name, criterion, f"{100 * row['rel_err']:.3f} % at {row['n_verts']:,} vertices", passed,
+                 "" if passed else note)
+
+
+def strip_checks(patch: list, cantilever: list) -> list:
+    worst = max(patch, key=lambda r: r["stretch_over_bend"])
+    finest = patch[-1]
+    return [
+        error_check("cantilever, variable band", cantilever, 248, 0.01),
+        error_check("cantilever, variable band", cantilever, 48_083, 0.001),
+        error_check("patch test, variable band", patch, 48_083, 0.005, "abs(W_num/W_ana - 1)"),
+        Check("patch test: stretching negligible", "W_stretch/W_bend < 1e-5 on every mesh (thesis: ~1e-6)",
+              f"max {worst['stretch_over_bend']:.2e} ({worst['n_verts']:,} vertices)",
+              bool(worst["stretch_over_bend"] < 1e-5),
+              f"beam value of eq. 2.12 itself: W_stretch = {finest['W_stretch_beam']:.3e}, "
+              f"measured {finest['W_stretch']:.3e} at {finest['n_verts']:,} vertices"),
+    ]
+
+
+def plate_checks(rows: list, order: float) -> list:
+    near = row_near(rows, 23_691)
+    ratios = [r["ratio"] for r in rows]
+    checks = [Check("clamped plate", "w_num/w_ana >= 0.99 at ~24k vertices",
+                    "no mesh of that size" if near is None else f"{near['ratio']:.5f} at {near['n_verts']:,} vertices",
+                    None if near is None else bool(near["ratio"] >= 0.99)),
+              Check("clamped plate: monotone convergence", "w_num/w_ana increases with every refinement",
+                    " -> ".join(f"{r:.4f}" for r in ratios), is_monotone(ratios),
+                    "" if is_monotone(ratios) else _monotone_note(rows)),
+              Check("clamped plate: observed order", "least-squares order of the last 4 meshes in [0.7, 1.5]",
+                    f"p = {order:.2f}", bool(0.7 <= order <= 1.5) if np.isfinite(order) else None)]
+    return checks
+
+
+def _monotone_note(rows: list) -> str:
+    """Where monotonicity breaks, whether it holds from the second mesh on, and what the coarsest mesh looks like."""
+    first = rows[0]
+    if not is_monotone([r["ratio"] for r in rows[1:]]):
+        return "not monotone beyond the coarsest mesh"
+    return (f"breaks only at the coarsest mesh ({first['n_verts']} vertices): its ratio {first['ratio']:.4f} is "
+            f"above the next mesh's. Cause: that mesh is too soft: its outermost free node sits at r = "
+            f"{first['r_free']:.3f}, yet it deflects as much as a Kirchhoff plate clamped at R_eff = "
+            f"{first['R_eff']:.3f}, i.e. {first['ratio'] * (first['R_eff'] / first['r_free']) ** 2:.2f} times a plate "
+            f"clamped at r = {first['r_free']:.3f}. This cancels the band's stiffening by chance (thesis at "
+            f"{first['thesis_n']} vertices: {first['thesis_ratio']:.3f}). "
+            f"Monotone from {rows[1]['n_verts']} vertices on")
+
+
+def cylinder_checks(rows: list, compare: list, periodic: list) -> list:
+    """Accuracy of both mesh families at ~24k and ~94k vertices, and the 1/8 model = full model check."""
+    name, other = "pinched cylinder, 1/8 model, mirrored mesh", "pinched cylinder, full model, periodic gmsh mesh"
+    diff = max(r["diff"] for r in compare)
+    cause = ("same code and mesh size as the mirrored-mesh rows, another triangulation around the load vertex "
+             "(see 'Mesh sensitivity' in section 3)")
+    return [error_check(name, rows, 23_794, 0.02), error_check(name, rows, 93_891, 0.005),
+            error_check(other, periodic, 23_794, 0.02, note=cause),
+            error_check(other, periodic, 93_891, 0.005, note=cause),
+            Check("pinched cylinder: 1/8 model = full model", "abs(w) of the 1/8 and the full model on the same "
+                  "mirrored mesh agree to 1e-5", f"max difference {diff:.1e} over {len(compare)} meshes",
+                  bool(diff < 1e-5))]
+
+
+def solver_check(all_rows: dict) -> Check:
+    failed = [f"{name} ({r['n_verts']})" for name, rows in all_rows.items() for r in rows
+              if r.get("converged") is False]
+    return Check("Newton converged", "every solve converged", "all converged" if not failed else ", ".join(failed),
+                 not failed)
+
+
+# ----------------------------------------------------------------------------- report
+def verdict_line(checks: list, headline: str) -> str:
+    passed = [c.passed for c in checks if c.passed is not None]
+    word = "PASS" if passed and all(passed) else ("FAIL" if passed else "NOT RUN")
+    failed = [f"{c.name}: {c.measured}" for c in checks if c.passed is False]
+    return f"**Verdict: {word}** — {headline}" + (f"; failed: {'; '.join(failed)}" if failed else "")
+
+
+def finest_line(rows: list, target: dict, quantity: str = "ratio") -> str:
+    r = rows[-1]
+    ref = thesis_row(target, r["n_verts"])
+    return (f"finest mesh {r['n_verts']:,} vertices: {quantity} {r['ratio']:.5f}, "
+            f"rel. error {100 * r['rel_err']:.3f} % "
+            f"(thesis at {ref['n_verts']:,} vertices: {ref['ratio']:.4f}, {100 * abs(ref['ratio'] - 1):.3f} %)")
+
+
+def section(title: str, intro: str, tables: list, images: list, checks: list, headline: str) -> str:
+    """Markdown for one benchmark: intro, tables (title, markdown), images, verdict."""
+    parts = [f"## {title}", "", intro, ""]
+    for caption, text in tables:
+        parts += [f"**{caption}**", "", text, ""]
+    parts += [" ".join(f"![{alt}]({path})" for alt, path in images), "", checks_table(checks), "",
+              verdict_line(checks, headline), ""]
+    return "\n".join(parts)
+
+
+# ----------------------------------------------------------------------------- driver
+def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
+    """Run the chapter-2 verification at ``level`` and write ``out_dir/ch2``; True when all checks pass."""
+    if level not in LEVELS:
+        raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
+    t_start = time.perf_counter()
+    lv = LEVELS[level]
+    out = Path(out_dir) / "ch2"
+    out.mkdir(parents=True, exist_ok=True)
+    targets = load_targets()
+    sections, all_checks, solver_rows = [], [], {}
+
+    text, checks, rows = strip_benchmarks(out, lv, targets)
+    sections += text
+    all_checks += checks
+    solver_rows.update(rows)
+    others = ((cylinder_benchmark, "ch2_pinched_cylinder"), (plate_benchmark, "ch2_clamped_circular_plate"))
+    for benchmark, key in others:
+        text, checks, rows = benchmark(out, lv, targets[key])
+        sections.append(text)
+        all_checks += checks
+        solver_rows.update(rows)
+
+    all_checks.append(solver_check(solver_rows))
+    elapsed = time.perf_counter() - t_start
+    if level == "quick":
+        all_checks.append(Check("quick level run time", f"< {QUICK_BUDGET_S:.0f} s", f"{elapsed:.0f} s",
+                                bool(elapsed < QUICK_BUDGET_S)))
+    solver_tables = [(name, write_table(rows, SOLVER_COLS, out / f"solver_{slug(name)}"))
+                     for name, rows in solver_rows.items()]
+    write_report(out, level, elapsed, all_checks, sections, solver_tables)
+    ok = all(c.passed is not False for c in all_checks)
+    print(f"  [ch2] report: {out / 'report.md'} ({elapsed:.0f} s, {'all checks pass' if ok else 'CHECKS FAILED'})")
+    return ok
+
+
+def strip_benchmarks(out: Path, lv: Levels, targets: dict):
+    """Patch test and cantilever, variable and fixed band; returns (sections, checks, solver rows)."""
+    w_fixed = 2.0 * ds.mesh.strip(10.0, 1.0, lv.strip[0]).mean_edge_length()
+    patch, patch_states = run_patch_test(lv.strip)
+    patch_fixed, _ = run_patch_test(lv.strip, band_width=w_fixed, label="fixed band")
+    cant, cant_states = run_cantilever(lv.strip)
+    cant_fixed, _ = run_cantilever(lv.strip, band_width=w_fixed, label="fixed band")
+    checks = strip_checks(patch, cant)
+    fixed_note = (f"Fixed band: w_band = {w_fixed:.4f} on every mesh (two mean edges of the coarsest, h = "
+                  f"{lv.strip[0]:g}, mesh), so L_eff = {10 - w_fixed:.4f} throughout.")
+    patch_text = strip_section(
+        out, "patch_test", [patch, patch_fixed], w_fixed, targets["ch2_patch_test"], PATCH_COLS, patch_states,
+        "1. Patch test on the cantilever strip (Table 2.1)",
+        "L = 10, b = 1, t = 0.1, E = 1.2e6, nu = 0, P = 0.1. Nodes placed at the beam field of eq. 2.12 "
+        "(x_rel = x - w_band; the clamped band x_rel < 0 stays at rest); W_num = shell energy of those positions, "
+        f"W_ana = P^2 L_eff^3 / (6 E I). {fixed_note} No solve (no Newton iterations).", checks[2:], "W_num/W_ana")
+    cant_text = strip_section(
+        out, "cantilever", [cant, cant_fixed], w_fixed, targets["ch2_cantilever_tip_force"], CANTILEVER_COLS,
+        cant_states, "2. Cantilever under a distributed tip force (Table 2.2)",
+        "Same strip; total force P in -z spread evenly over the tip nodes; Newton from the flat state. "
+        f"w_ana = P L_eff^3 / (3 E I), L_eff = L - w_band. {fixed_note}", checks[:2], "w_num/w_ana")
+    return [patch_text, cant_text], checks, {"cantilever variable band": cant, "cantilever fixed band": cant_fixed}
+
+
+def strip_section(out: Path, name: str, variants: list, w_fixed: float, target: dict, columns: list, states: list,
+                  title: str, intro: str, checks: list, quantity: str) -> str:
+    """Tables, plots, pictures and the report section of one strip benchmark (variable and fixed band)."""
+    labels = ("variable band", f"fixed band {w_fixed:.4f}")
+    for rows in variants:
+        add_thesis_columns(rows, target)
+    tables = [(f"{label.capitalize()}" + (" (w_band = 2 x mean edge)" if k == 0 else ""),
+               write_table(rows, columns, out / f"{name}_{slug(label.split(' ')[0])}_band"))
+              for k, (label, rows) in enumerate(zip(labels, variants))]
+    fit = 4
+    orders = plot_benchmark(out, name, [dict(label=label, rows=rows) for label, rows in zip(labels, variants)],
+                            target, 10.0, fit, title)
+    files = write_shape(out, name, states, 5.0, "|u|", view=(20.0, -70.0))
+    images = [("convergence", f"{name}_convergence.png"), ("error vs time", f"{name}_error_vs_time.png"),
+              ("deformed", files["png"][0])]
+    if name == "cantilever":
+        images.append(("profile", cantilever_profile(out, states)))
+    intro += f" Observed orders (LS, last {fit}): " + ", ".join(f"{k}: p = {v:.2f}" for k, v in orders.items()) + "."
+    return section(title, intro, tables, images, checks,
+                   finest_line(variants[0], target, quantity) + shape_note(files))
+
+
+def slug(name: str) -> str:
+    """A file-name-safe version of ``name`` ("pinched cylinder 1/8" -> "pinched_cylinder_1_8")."""
+    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
+
+
+def shape_note(files: dict) -> str:
+    return (f". Deformed shape: `{files['vtu'][0]}` ({files['vtu'][1]:,} vertices), picture from "
+            f"{files['png'][1]:,} vertices") if files else ""
+
+
+def cylinder_benchmark(out: Path, lv: Levels, target: dict):
+    """Pinched cylinder: the 1/8-model sequence, its symmetry check and the periodic-mesh full model."""
+    rows, states = run_cylinder(lv.cylinder)
+    mirrored = run_cylinder(lv.cylinder_mirrored, "mirrored", keep=False)[0]
+    periodic = run_cylinder(lv.cylinder_periodic, "full", keep=False)[0]
+    for table_rows in (rows, periodic):
+        add_thesis_columns(table_rows, target)
+    compare = compare_rows(rows, mirrored)
+    tables = [("1/8 model on the mirrored meshes", write_table(rows, CYLINDER_COLS, out / "pinched_cylinder")),
+              ("Symmetry check: 1/8 model vs full model on the same mirrored mesh",
+               write_table(compare, COMPARE_COLS, out / "pinched_cylinder_symmetry_check")),
+              ("Full model on the periodic gmsh meshes (second mesh family)",
+               write_table(periodic, CYLINDER_COLS, out / "pinched_cylinder_periodic_mesh"))]
+    fit = min(4, len(rows))
+    families = [dict(label="1/8 model, mirrored mesh", rows=rows),
+                dict(label="full model, periodic mesh", rows=periodic)]
+    orders = plot_benchmark(out, "pinched_cylinder", families, target, 600.0, fit, "Pinched cylinder (Table 2.3)")
+    trajectory_plot(out / "pinched_cylinder_trajectory.png",
+                    [dict(label=f["label"], x=[r["n_verts"] for r in f["rows"]], y=[r["ratio"] for r in f["rows"]])
+                     for f in families]
+                    + [dict(label="thesis", style="reference", x=[r["n_verts"] for r in target["table"]],
+                            y=[r["ratio"] for r in target["table"]])],
+                    ylabel="|w| / w_ref", title="Pinched cylinder (Fig. 2.5)", zoom_from=2e4)
+    files = write_shape(out, "pinched_cylinder", states, auto_magnify, "|u|", view=(20.0, -35.0))
+    checks = cylinder_checks(rows, compare, periodic)
+    text = section(
+        "3. Pinched cylinder (Table 2.3, Fig. 2.5)",
+        "R = 300, L = 600, t = 3, E = 3e6, nu = 0.3, P = 1, axis y; loads at (0, L/2, +R) and (0, L/2, -R); "
+        "diaphragms u_x = u_z = 0 on the single end rows, axial displacement free. w_ref = "
+        f"{target['setup']['w_ref']:g}. The sequence is solved as a 1/8 model on the octant x, z >= 0, y <= L/2 "
+        "of a mirror-symmetric mesh (n_verts counts the vertices of the full mirrored mesh): symmetry "
+        "u_x = 0 on x = 0, u_z = 0 on z = 0, u_y = 0 on y = L/2, load P/4 at (0, L/2, R), plus a ghost layer "
+        "of mirrored faces (zero energy) that supplies the mid-edge normals on the symmetry planes. The full "
+        "models remove the rigid axial translation by u_y = 0 at the two load nodes, which lie on the symmetry "
+        "plane y = L/2 where the exact solution has u_y = 0. "
+        f"Observed orders (LS, last {fit}): " + ", ".join(f"{k}: p = {v:.2f}" for k, v in orders.items())
+        + ". " + family_note(rows, periodic),
+        tables,
+        [("convergence", "pinched_cylinder_convergence.png"), ("trajectory", "pinched_cylinder_trajectory.png"),
+         ("error vs time", "pinched_cylinder_error_vs_time.png"), ("deformed", files["png"][0])],
+        checks, finest_line(rows, target, "abs(w)/w_ref") + shape_note(files))
+    return text, checks, {"pinched cylinder 1/8": rows, "pinched cylinder full, mirrored mesh": mirrored,
+                          "pinched cylinder full, periodic mesh": periodic}
+
+
+def family_note(rows: list, periodic: list) -> str:
+    """How far apart the two mesh families are on their finest common size."""
+    p = periodic[-1]
+    o = min(rows, key=lambda r: abs(np.log(r["n_verts"] / p["n_verts"])))
+    return (f"Mesh sensitivity: at {p['n_verts']:,} vertices the periodic gmsh mesh gives abs(w)/w_ref = "
+            f"{p['ratio']:.4f} ({100 * p['rel_err']:.2f} %), the mirrored mesh at {o['n_verts']:,} vertices "
+            f"{o['ratio']:.4f} ({100 * o['rel_err']:.2f} %). At this accuracy the deflection under a point load "
+            "depends on the triangulation around the load vertex: 8 faces, mirror symmetric, on the mirrored mesh; "
+            "6 faces, different at the two load points, on the periodic gmsh mesh.")
+
+
+COMPARE_COLS = [Column("h_target", "target h", "g"), Column("n_verts", "mirrored mesh vertices"),
+                Column("n_octant", "1/8 model vertices"), Column("w_octant", "abs(w) 1/8", ".8e"),
+                Column("w_mirrored", "abs(w) full", ".8e"), Column("diff", "rel. difference", ".1e"),
+                Column("dofs_octant", "1/8 DOFs"), Column("dofs_mirrored", "full DOFs"),
+                Column("t_octant", "1/8 time [s]", ".2f"), Column("t_mirrored", "full time [s]", ".2f")]
+
+
+def compare_rows(rows: list, mirrored: list) -> list:
+    """One row per mirrored-mesh level: the 1/8 model vs the full model on the same mesh."""
+    octant = {r["h_target"]: r for r in rows}
+    out = []
+    for full in mirrored:
+        o = octant[full["h_target"]]
+        out.append(dict(h_target=full["h_target"], n_verts=full["n_verts"], n_octant=o["n_model"],
+                        w_octant=o["abs_w"], w_mirrored=full["abs_w"], diff=abs(o["abs_w"] / full["abs_w"] - 1),
+                        dofs_octant=o["dofs"], dofs_mirrored=full["dofs"], t_octant=o["time"], t_mirrored=full["time"]))
+    return out
+
+
+def plate_benchmark(out: Path, lv: Levels, target: dict):
+    """Clamped circular plate under a centre point load."""
+    rows, states = run_plate(lv.plate)
+    add_thesis_columns(rows, target)
+    table = write_table(rows, PLATE_COLS, out / "clamped_plate")
+    fit = min(4, len(rows))
+    orders = plot_benchmark(out, "clamped_plate", [dict(label="variable band", rows=rows)], target, 2.0, fit,
+                            "Clamped circular plate (Table 2.4)")
+    files = write_shape(out, "clamped_plate", states, 5e4, "|u|", view=(20.0, -60.0))
+    profile = plate_profile(out, states)
+    order = observed_order([r["h"] for r in rows[-fit:]], [r["rel_err"] for r in rows[-fit:]])
+    checks = plate_checks(rows, order)
+    text = section(
+        "4. Clamped circular plate under a centre point load (Table 2.4)",
+        "R = 1, t = 0.01, E = 1e7, nu = 0.3, P = 1e-4 at the centre vertex; rim band of width 2 x mean edge "
+        "clamped; w_ana = P R_eff^2 / (16 pi D), R_eff = R - w_band/2. "
+        f"Observed order (LS, last {fit}): p = {order:.2f}.",
+        [("Variable band w_band = 2 x mean edge", table)],
+        [("convergence", "clamped_plate_convergence.png"), ("error vs time", "clamped_plate_error_vs_time.png"),
+         ("deformed", files["png"][0]), ("profile", profile)],
+        checks, finest_line(rows, target) + shape_note(files))
+    return text, checks, {"clamped plate": rows}
+
+
+def write_report(out: Path, level: str, elapsed: float, checks: list, sections: list, solver_tables: list) -> None:
+    """``report.md``: run facts, the acceptance summary, one section per benchmark, solver details."""
+    ok = all(c.passed is not False for c in checks)
+    head = [f"# Chapter 2 verification (spec section 2.4): level `{level}`", "",
+            f"Run {time.strftime('%Y-%m-%d %H:%M')} on {platform.node()} ({os.cpu_count()} CPUs, "
+            f"Python {platform.python_version()}, ddg_shell {ds.__version__}); total run time **{elapsed:.0f} s** "
+            f"({elapsed / 60:.1f} min). Thesis values from `{targets_path().name}`.", "",
+            f"**Overall: {'PASS' if ok else 'FAIL'}** ({sum(c.passed is True for c in checks)} passed, "
+            f"{sum(c.passed is False for c in checks)} failed, {sum(c.passed is None for c in checks)} not run at "
+            "this level).", "", "## Acceptance checks", "", checks_table(checks), "",
+            "Columns of every table: n_verts and DOFs (free unknowns after constraints) of the mesh, Newton "
+            "iterations and wall time (mesh, set-up and solve). `thesis ratio` is the thesis's value at the "
+            "nearest vertex count. Every table is also "
+            "written as CSV next to this file.", ""]
+    tail = ["## Solver details", "",
+            "Newton (`ds.solve`, default tolerances and linear solver) from the reference configuration; the stop "
+            "reason and the final residual relative to the load for every solve.", ""]
+    for name, text in solver_tables:
+        tail += [f"**{name}**", "", text, ""]
+    (out / "report.md").write_text("\n".join(head + sections + tail))
