@@ -1,0 +1,236 @@
+"""Photoactive shell: spontaneous curvature driven by light on the current normal (spec eq. 3.2 at fixed time).
+
+Model
+-----
+Per face, with ``n`` the face's *current* unit normal ``(e1 x e2)/|e1 x e2|``::
+
+    h*(x) = h_bar - I (m . n(x)) kappa0          (mixed tensors, units 1/length)
+    b*(x) = b_bar - I (m . n(x)) K0              (covariant, K0 = A kappa0, see ``kappa0``)
+
+``m`` is the light's propagation direction (``light.light_direction``), ``I``
+the non-dimensional intensity (a curvature in units of the inverse film
+radius), ``kappa0`` the unit spontaneous curvature (isotropic ``Id`` or nematic
+``d d - 1/2 d_perp d_perp``).
+
+Sign: the light comes from ``-m``; the lit face is the one whose outward
+normal ``n_lit`` satisfies ``m . n_lit < 0``; it contracts, so the film curls
+toward the light.  With the core's convention (``b = -e_a . dn/dxi_b``:
+curvature is positive where the surface bends toward ``n``), a flat sheet with
+normal ``+z`` lit from above (``m = -z``, ``m . n = -1``) gets ``h* = +I Id``:
+its edges rise toward the light.  The formula is linear in ``n`` and ``b``
+flips sign with ``n``, so flipping the mesh orientation changes nothing: ``m . n``
+is taken on the mesh's own normal, and the face that is actually lit (either
+one, ``-sign(m . n) n``) gets the effective intensity ``I |m . n|``.  A face
+turned edge-on to the light (``m . n = 0``) is not actuated.  Both faces are
+photoactive and there is no self-shadowing.
+
+Coupling: why the energy is minimized with ``b*(x)`` inside (``coupling="variational"``)
+--------------------------------------------------------------------------------------
+Because ``n`` is the current normal, ``b*`` moves with the deformation.  The
+default treats the spontaneous curvature as a function of the state and
+finds stationary points (minima) of
+
+    Pi(x) = E_shell(x; b*(x))
+
+with the exact gradient and Hessian of that composition (the terms through
+``d(m . n)/dx`` are added to the core's frozen-``b*`` derivatives).  Reasons:
+
+* it is the thesis's problem: eq. 3.7 calls ``E + springs`` "the energy to
+  minimize", and the analytic cylinder model (eqs. 3.4-3.6) minimizes over
+  the radius with ``h* = I cos(y / rho)`` depending on it;
+* the sunflower (section 3.3) needs it: the elastic energy at *frozen* ``b*``
+  is invariant under rigid rotations, so a frozen-``b*`` fixed point gives a
+  hinge no net moment (no rotation toward the light, whatever the spring) and
+  a pinned sheet no preferred orientation, while ``Pi`` prefers orientations
+  with less light-induced curvature: a pinned sheet turns edge-on to the
+  light (``m . n = 0``, zero bending), a spring hinge trades bending for
+  spring energy;
+* ``Pi``'s Hessian is symmetric and exact, so Newton converges quadratically
+  and stability (bifurcations) is read from its eigenvalues and inertia;
+  there is no outer tolerance for the state to depend on.
+
+``coupling="frozen"`` evaluates the shell with ``b*`` held at a stored state
+(``freeze``); ``staggered.solve_staggered`` iterates it to a fixed point (the
+non-variational alternative, kept for comparison).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ..forms import Form, ShellEnergy
+from ..materials import bending_density
+from . import geometry, kappa0 as k0
+from .light import light_direction
+
+
+@numba.njit(cache=True)
+def _bending_terms(B, ainv, mu, lam, grad, hess):
+    """Per-face gradient (F, 3) and Hessian (F, 3, 3) of the core's bending density W_b at B = b - b*."""
+    for f in range(B.shape[0]):
+        bending_density(B[f, 0], B[f, 1], B[f, 2], ainv[f, 0], ainv[f, 1], ainv[f, 2], mu, lam, 2,
+                        grad[f], hess[f])
+
+
+@numba.njit(cache=True)
+def _scatter_coupling(data, block_pos, row_stride, stencil, u, dc, cc, coef, d2c):
+    """Add the light-coupling Hessian of every face to the core's CSR data array (in place).
+
+    Per face: ``u v^T + v u^T + cc v v^T + coef d2c`` with ``u`` (18) over the
+    bending stencil and ``v = dc`` (9) over the face's own vertices (slots 0-2);
+    positions follow the core's ``HessianPattern`` (``block_pos``, ``row_stride``).
+    """
+    for f in range(u.shape[0]):
+        for a in range(6):
+            va = stencil[f, a]
+            if va < 0:
+                continue
+            stride = row_stride[va]
+            for bb in range(3):  # columns: the face's own vertices
+                pos = block_pos[f, a, bb]
+                pos_t = block_pos[f, bb, a]
+                stride_t = row_stride[stencil[f, bb]]
+                for c in range(3):
+                    i = 3 * a + c
+                    for cc_ in range(3):
+                        j = 3 * bb + cc_
+                        val = u[f, i] * dc[f, j]
+                        if a < 3:
+                            val += 0.5 * (cc[f] * dc[f, i] * dc[f, j] + coef[f] * d2c[f, i, j])
+                        data[pos + c * stride + cc_] += val
+                        data[pos_t + cc_ * stride_t + c] += val
+
+
+class PhotoactiveShell(Form):
+    """A ``ShellEnergy`` whose spontaneous curvature follows the light on the current normal.
+
+    Parameters
+    ----------
+    shell : ShellEnergy
+        The passive shell (its ``reference_b`` is ``b_bar``); its ``bstar`` is
+        overwritten at every evaluation.
+    kappa0 : (F, 3) array, optional
+        Covariant unit spontaneous curvature ``K0`` (``kappa0.isotropic`` or
+        ``kappa0.nematic``); default isotropic.
+    intensity : float
+        Non-dimensional intensity ``I`` (1 / length in the mesh's units).
+    psi, theta : float
+        Light direction angles (radians), spec eq. 3.3; or pass ``direction``.
+    direction : (3,) array, optional
+        Propagation direction ``m`` (normalized), overrides psi/theta.
+    coupling : "variational" (default) or "frozen" (module docstring).
+    """
+
+    def __init__(self, shell: ShellEnergy, kappa0=None, intensity: float = 0.0, psi: float = 0.0,
+                 theta: float = 0.0, direction=None, coupling: str = "variational"):
+        if not isinstance(shell, ShellEnergy):
+            raise TypeError("shell must be a ShellEnergy")
+        if coupling not in ("variational", "frozen"):
+            raise ValueError(f"coupling must be 'variational' or 'frozen'; got {coupling!r}")
+        self.shell = shell
+        self.mesh = shell.mesh
+        self.n_vertices = shell.n_vertices
+        F = self.mesh.n_faces
+        K0 = k0.isotropic(self.mesh) if kappa0 is None else np.asarray(kappa0, dtype=np.float64)
+        if K0.shape != (F, 3):
+            raise ValueError(f"kappa0 must have shape ({F}, 3); got {K0.shape}")
+        self.kappa0 = np.ascontiguousarray(K0)
+        self.coupling = coupling
+        self.intensity = float(intensity)
+        self.direction = light_direction(psi, theta)
+        if direction is not None:
+            self.set_light(direction=direction)
+        self._frozen_c = None
+        self._stencil = np.ascontiguousarray(geometry.stencils(self.mesh))
+
+    # ------------------------------------------------------------ parameters
+    def set_light(self, intensity=None, psi=None, theta=None, direction=None):
+        """Change the intensity and/or the direction (angles in radians, or a vector ``direction``)."""
+        if intensity is not None:
+            self.intensity = float(intensity)
+        if direction is not None:
+            m = np.asarray(direction, dtype=np.float64)
+            if m.shape != (3,) or not np.linalg.norm(m) > 0:
+                raise ValueError("direction must be a non-zero 3-vector")
+            self.direction = m / np.linalg.norm(m)
+        elif psi is not None or theta is not None:
+            old_psi = np.arccos(np.clip(-self.direction[2], -1, 1))
+            old_theta = np.arctan2(self.direction[1], self.direction[0])
+            self.direction = light_direction(old_psi if psi is None else psi, old_theta if theta is None else theta)
+
+    def illumination(self, x) -> np.ndarray:
+        """(F,) ``m . n`` on the current face normals (-1: face normal points at the light)."""
+        return geometry.normal_projection(np.asarray(x, dtype=np.float64).reshape(-1, 3), self.mesh.faces,
+                                          self.direction, 0)[0]
+
+    def bstar_of(self, c) -> np.ndarray:
+        """(F, 3) spontaneous second fundamental form for per-face illumination ``c = m . n``."""
+        return self.shell.reference_b - self.intensity * np.asarray(c)[:, None] * self.kappa0
+
+    def bstar(self, x) -> np.ndarray:
+        """(F, 3) ``b*(x) = b_bar - I (m . n(x)) K0`` at positions x."""
+        return self.bstar_of(self.illumination(x))
+
+    def spontaneous_curvature(self, x) -> np.ndarray:
+        """(F, 2, 2) mixed spontaneous curvature ``h* = A^-1 b*(x)`` (1/length)."""
+        return geometry.mixed(self.shell.ainv, self.bstar(x))
+
+    def freeze(self, x=None, c=None):
+        """Hold ``b*`` at the illumination of state x (or the given ``c``) for ``coupling="frozen"``."""
+        self._frozen_c = self.illumination(x) if c is None else np.asarray(c, dtype=np.float64).copy()
+
+    # ------------------------------------------------------------ evaluation
+    def evaluate(self, x, order: int = 2):
+        x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
+        if self.coupling == "frozen":
+            if self._frozen_c is None:
+                raise RuntimeError("coupling='frozen' needs freeze(x) before evaluation")
+            self.shell.set_bstar(self.bstar_of(self._frozen_c))
+            return self.shell.evaluate(x, order)
+        c, dc, d2c = geometry.normal_projection(x, self.mesh.faces, self.direction, order)
+        self.shell.set_bstar(self.bstar_of(c))
+        energy, grad, hess = self.shell.evaluate(x, order)
+        if order == 0 or self.intensity == 0.0 or not np.isfinite(energy):
+            return energy, grad, hess
+        I = self.intensity
+        if order >= 2:
+            b, Jb = geometry.curvature_jacobian(x, self.mesh)
+        else:
+            b = self.shell.second_fundamental_form(x)
+        gW, Q = self._density_terms(b - self.shell.bstar)
+        k_bend = self._bending_weights()
+        # d Pi / dc_f = I k_f (K0 . grad W): the light term of the gradient, over the face's 3 vertices
+        coef = I * k_bend * np.einsum("fk,fk->f", self.kappa0, gW)
+        dofs = (3 * self.mesh.faces[:, :, None] + np.arange(3)).reshape(-1)
+        grad = grad + np.bincount(dofs, weights=(coef[:, None] * dc).ravel(),
+                                  minlength=3 * self.n_vertices).reshape(-1, 3)
+        if order >= 2:
+            QK = np.einsum("fkl,fl->fk", Q, self.kappa0)
+            u = I * k_bend[:, None] * np.einsum("fkt,fk->ft", Jb, QK)  # (F, 18): cross term b <-> b*
+            cc = I * I * k_bend * np.einsum("fk,fk->f", self.kappa0, QK)
+            pattern = self.shell.pattern
+            _scatter_coupling(hess.data, pattern.block_pos, pattern.row_stride, self._stencil, u, dc, cc, coef, d2c)
+        return energy, grad, hess
+
+    def _bending_weights(self) -> np.ndarray:
+        """(F,) bending weights ``A_e t^3 / 12 rho`` (the core's per-face factor of W_b)."""
+        s = self.shell
+        return s.face_area * s.thickness**3 / 12.0 * s.density
+
+    def _density_terms(self, B):
+        F = len(B)
+        grad, hess = np.zeros((F, 3)), np.zeros((F, 3, 3))
+        mat = self.shell.material
+        _bending_terms(np.ascontiguousarray(B), self.shell.ainv, mat.mu, mat.lam, grad, hess)
+        return grad, hess
+
+    # ------------------------------------------------------------ read-outs
+    def energy_parts(self, x) -> tuple[float, float]:
+        """(stretching, bending) energies at x with ``b*`` consistent with x (or frozen)."""
+        self.evaluate(x, 0)
+        return self.shell.energy_parts(x)
+
+    def principal_curvatures(self, x) -> np.ndarray:
+        """(F, 2) principal curvatures of the current surface (ascending), as ``ShellEnergy``."""
+        return self.shell.principal_curvatures(x)

@@ -1,0 +1,462 @@
+"""Intensity continuation with Hessian-based bifurcation detection and branch switching.
+
+``IntensitySweep.run`` steps the intensity ``I`` of a ``PhotoactiveShell``
+from ``start`` to ``stop`` and, at every converged state, records the energy
+(stretching, bending, the rest), the shape measure (``shape.shape_measure``)
+and the lowest eigenvalues of the reduced Hessian of the coupled energy.
+
+Detection and location
+    Before the bifurcation the step is at most ``pre_step_growth * step``.  A
+    state is *past the bifurcation* when the reduced Hessian has a negative
+    eigenvalue (the primary branch became a saddle) or when Newton left the
+    primary branch by itself (its aspect ratio dropped by more than
+    ``jump_aspect`` in one step: on an unstructured mesh the pitchfork is
+    slightly imperfect and the bowl can turn into the cylinder without an
+    exact eigenvalue crossing).  The
+    bracket ``(last stable primary state, first state past)`` is then bisected,
+    always restarting from the stable side, until it is narrower than
+    ``resolution / 4``.  The critical intensity is the zero of the lowest
+    eigenvalue interpolated linearly across the final bracket when both ends
+    lie on the primary branch, else the bracket's midpoint; either way it is
+    within ``resolution / 4`` of the crossing.  ``Bifurcation.extrapolated``
+    adds the Hessian's own estimate: the zero of the lowest eigenvalue
+    extrapolated linearly from the last two stable states.
+
+Folds
+    When Newton fails even with small steps the followed branch has ended
+    (a limit point).  The other stable branch born at the bifurcation (the
+    opposite sign of the critical mode, kept when its bending direction
+    differs by more than 20 degrees) is then followed up to that intensity;
+    failing that, Newton is given many iterations from the last state and
+    slides to another minimum (the shifted-Hessian Newton descends).
+
+Branch switching
+    At the bracket's upper end (and at any later state where the followed
+    branch has a negative eigenvalue), the saddle is perturbed along its
+    critical mode ``v`` (the eigenvector of the negative eigenvalue), by
+    ``+-`` an amplitude giving a largest nodal displacement of
+    ``switch_amplitude`` (length units); both are solved (Newton shifts
+    indefinite Hessians, so it descends to a minimum) and the lower-energy
+    stable state is continued.  No random noise is used.
+
+Each solve starts from the secant extrapolation of the last two states of
+the followed branch (or the last state when that fails or right after a
+branch change).  Newton's residual is judged against ``force_scale``
+(default: the reduced gradient of the reference state at ``I = 1``), because
+the light's forces at small ``I`` are tiny compared with round-off in the
+stiff stretching terms.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..solvers.newton import SolveResult, solve
+from ..solvers.reduced import ReducedProblem, lowest_eigenvalues
+from .model import PhotoactiveShell
+from .shape import ShapeMeasure, shape_measure
+
+
+_PARDISO = None
+
+
+def lowest_modes(K, k: int):
+    """The ``k`` algebraically smallest eigenpairs of the symmetric reduced Hessian ``K`` (ascending).
+
+    As ``solvers.lowest_eigenvalues`` (shift-invert Lanczos about a small
+    negative shift), but with the shifted matrix factorized once by PARDISO
+    when ``pypardiso`` is installed and the matrix is large (about 3x faster
+    than SciPy's SuperLU on shell Hessians); otherwise the core's function.
+    """
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from ..solvers.linear import pardiso_available
+
+    K = sp.csr_matrix(K)
+    n = K.shape[0]
+    if n <= 1500 or not pardiso_available():
+        return lowest_eigenvalues(K, k, return_vectors=True)
+    import pypardiso
+
+    global _PARDISO
+    if _PARDISO is None:  # creating a solver looks up the MKL library on disk: do it once
+        _PARDISO = pypardiso.PyPardisoSolver(mtype=-2)
+        _PARDISO.set_statistical_info_off()
+    solver = _PARDISO
+    sigma = -1e-6 * float(np.abs(K.diagonal()).mean())
+    shifted = sp.triu(K - sigma * sp.identity(n, format="csr"), format="csr")
+    shifted.sort_indices()
+    solver.factorize(shifted)
+    op = spla.LinearOperator((n, n), dtype=np.float64,
+                             matvec=lambda b: solver.solve(shifted, np.asarray(b, dtype=np.float64).ravel()))
+    try:
+        w, v = spla.eigsh(K, k=min(k, n - 1), sigma=sigma, which="LM", OPinv=op, tol=1e-8)
+    finally:
+        solver.free_memory(everything=True)
+    order = np.argsort(w)
+    return w[order], v[:, order]
+
+
+def _eigenvalue_zero(stable: list) -> float:
+    """Intensity where the lowest eigenvalue of the last two stable states, extrapolated linearly, vanishes."""
+    stable = sorted(stable, key=lambda s: s.intensity)[-2:]
+    if len(stable) < 2 or not stable[1].lambda_min < stable[0].lambda_min:
+        return float("nan")
+    (i0, l0), (i1, l1) = [(s.intensity, s.lambda_min) for s in stable]
+    return float(i1 + l1 * (i1 - i0) / (l0 - l1))
+
+
+def _angle_gap(a: float, b: float) -> float:
+    """Difference of two undirected angles (degrees, modulo 180), in [0, 90]."""
+    d = abs(a - b) % 180.0
+    return min(d, 180.0 - d)
+
+
+@dataclass
+class _Point:
+    """A bare converged point (intensity, positions, branch) for the predictor."""
+
+    intensity: float
+    x: np.ndarray
+    branch: str
+
+
+@dataclass
+class State:
+    """A converged state at intensity ``intensity`` (energies in units of E r^3)."""
+
+    intensity: float
+    x: np.ndarray
+    energy: float
+    stretching: float
+    bending: float
+    eigenvalues: np.ndarray
+    shape: ShapeMeasure
+    branch: str
+    iterations: int
+    negative_pivots: int | None
+
+    @property
+    def lambda_min(self) -> float:
+        return float(self.eigenvalues[0])
+
+    @property
+    def other_energy(self) -> float:
+        """Energy of forms other than the shell (springs)."""
+        return self.energy - self.stretching - self.bending
+
+
+@dataclass
+class Bifurcation:
+    """Located loss of stability: estimate, bracket, how it was seen and the critical mode (N, 3)."""
+
+    intensity: float
+    bracket: tuple
+    how: str
+    mode: np.ndarray | None
+    eigenvalues: tuple
+    extrapolated: float = float("nan")  # zero of lambda_min extrapolated from the last two stable states
+
+    @property
+    def resolution(self) -> float:
+        return float(self.bracket[1] - self.bracket[0])
+
+
+@dataclass
+class SweepResult:
+    states: list
+    bifurcation: Bifurcation | None
+    completed: bool
+    reason: str
+    time: float
+    solves: int
+    instabilities: list  # every Bifurcation met (the first is ``bifurcation``)
+
+    @property
+    def intensities(self) -> np.ndarray:
+        return np.array([s.intensity for s in self.states])
+
+    def series(self, name: str) -> np.ndarray:
+        """A State attribute (``energy``, ``bending``, ``lambda_min``, ...) or a ShapeMeasure one (``aspect``)."""
+        out = []
+        for s in self.states:
+            out.append(getattr(s, name) if hasattr(s, name) else getattr(s.shape, name))
+        return np.array(out, dtype=float)
+
+    def at(self, intensity: float) -> State:
+        """The recorded state nearest to ``intensity``."""
+        return self.states[int(np.argmin(np.abs(self.intensities - intensity)))]
+
+
+class IntensitySweep:
+    """Continuation of a photoactive problem in the intensity.
+
+    Parameters
+    ----------
+    model : PhotoactiveShell (its intensity is changed in place).
+    forms : total energy (the model, or model + springs).
+    constraints : as for ``solve``.
+    n_eig : number of lowest eigenvalues recorded per state.
+    force_scale : Newton's residual scale (default: reduced gradient at the reference, I = 1).
+    solve_options : extra keyword arguments for ``solve``.
+    verbose : print one line per state.
+    """
+
+    def __init__(self, model: PhotoactiveShell, forms, constraints, *, n_eig: int = 3, force_scale=None,
+                 solve_options=None, verbose: bool = False):
+        self.model = model
+        self.forms = forms
+        self.constraints = constraints
+        self.reduced = ReducedProblem(forms, constraints)
+        self.n_eig = n_eig
+        self.verbose = verbose
+        if force_scale is None:
+            saved = model.intensity
+            model.set_light(1.0)
+            force_scale = float(np.linalg.norm(self.reduced.gradient(self.reduced.unknowns(model.mesh.X))))
+            model.set_light(saved)
+        self.solve_options = dict(force_scale=force_scale, max_iter=80)
+        self.solve_options.update(solve_options or {})
+        self.solves = 0
+        self._alternate = None  # the other branch of the last bifurcation (see ``_beyond_fold``)
+
+    # ---------------------------------------------------------- one state
+    def solve_at(self, intensity: float, x_init, max_iter: int | None = None) -> SolveResult:
+        self.model.set_light(intensity)
+        self.solves += 1
+        options = dict(self.solve_options)
+        if max_iter is not None:
+            options["max_iter"] = max_iter
+        return solve(self.forms, self.constraints, x_init=x_init, **options)
+
+    def modes(self, x, k=None):
+        """Lowest ``k`` eigenvalues and eigenvectors (as (N, 3) position fields) of the reduced Hessian at x."""
+        K = self.reduced.hessian(self.reduced.unknowns(x))
+        w, v = lowest_modes(K, k or self.n_eig)
+        fields = [(self.reduced.cmap.P @ v[:, i]).reshape(-1, 3) for i in range(v.shape[1])]
+        return w, fields
+
+    def record(self, intensity: float, res: SolveResult, branch: str) -> State:
+        x = res.x
+        self.model.set_light(intensity)
+        w, _ = self.modes(x)
+        stretching, bending = self.model.energy_parts(x)
+        state = State(float(intensity), x.copy(), float(self.forms.energy(x)), float(stretching), float(bending),
+                      np.asarray(w), shape_measure(self.model.shell, x), branch, res.iterations,
+                      res.negative_pivots)
+        if self.verbose:
+            print(f"    I = {intensity:.5f} [{branch}] E = {state.energy:.4e} (s {stretching:.3e}, "
+                  f"b {bending:.3e}) aspect {state.shape.aspect:.3f} lam_min {state.lambda_min:.3e} "
+                  f"its {res.iterations}", flush=True)
+        return state
+
+    # ---------------------------------------------------------- the sweep
+    def run(self, stop: float, step: float = 0.005, *, start: float = 0.0, x_init=None, resolution: float = 0.0025,
+            stations=(), max_step: float | None = None, detect: bool = True, switch_amplitude: float = 0.05,
+            jump_aspect: float = 0.1, grow_after: int = 2, jump_below: float | None = None,
+            jump_iterations: int = 2000, until_bifurcation: bool = False,
+            pre_step_growth: float = 4.0) -> SweepResult:
+        """Continue from ``start`` to ``stop`` (``start < stop``); see the module docstring.
+
+        ``jump_below`` (default ``step / 8``): when a solve fails with the step
+        already below it, the branch is taken to end at a fold and Newton gets
+        ``jump_iterations`` iterations to reach another branch.  ``until_bifurcation``:
+        stop once the first instability is located and the branch switched.
+        Before the first instability the step grows to at most
+        ``pre_step_growth * step`` (the bracket is bisected anyway).
+        """
+        t0 = time.perf_counter()
+        self.solves = 0
+        max_step = max(step, max_step or step)
+        jump_below = step / 8 if jump_below is None else jump_below
+        stations = sorted(s for s in stations if start < s <= stop)
+        x = self.model.mesh.X.copy() if x_init is None else np.asarray(x_init, dtype=np.float64)
+        res = self.solve_at(start, x)
+        if not res.converged:
+            return SweepResult([], None, False, f"no equilibrium at the start ({res.reason})",
+                               time.perf_counter() - t0, self.solves, [])
+        states = [self.record(start, res, "primary")]
+        lam_tol = 1e-3 * abs(states[0].lambda_min) if states[0].lambda_min != 0 else 0.0
+        bifurcation = None
+        later = []  # every located instability, the first one included
+        h, successes = step, 0
+        while states[-1].intensity < stop - 1e-12:
+            prev = states[-1]
+            trial = min(prev.intensity + h, stop)
+            pending = [s for s in stations if s > prev.intensity + 1e-12]
+            if pending:
+                trial = min(trial, pending[0])
+            res = self._predicted_solve(states, trial, successes > 0 or len(states) > 1)
+            if not res.converged and h > jump_below:
+                h, successes = h / 2.0, 0
+                continue
+            if not res.converged:  # small steps fail too: the followed branch ends at a fold
+                state, how = self._beyond_fold(prev, trial, step, jump_iterations)
+                if state is None:
+                    return SweepResult(states, bifurcation, False, f"no equilibrium beyond I = {prev.intensity:.5g} "
+                                       f"({how})", time.perf_counter() - t0, self.solves, later)
+                fold = Bifurcation(trial, (prev.intensity, trial), how, None, (prev.lambda_min, np.nan))
+                later.append(fold)
+                bifurcation = bifurcation or fold
+                states.append(state)
+                h, successes = step, 0
+                if until_bifurcation:
+                    break
+                continue
+            branch = prev.branch
+            state = self.record(trial, res, branch)
+            if detect and bifurcation is None and self._past(prev, state, lam_tol, jump_aspect):
+                bifurcation, extra = self._locate(prev, state, resolution, lam_tol, jump_aspect, switch_amplitude,
+                                                  stations)
+                bifurcation.extrapolated = _eigenvalue_zero([s for s in states + extra if s.branch == "primary"
+                                                             and 0 < s.intensity <= bifurcation.bracket[0]])
+                later.append(bifurcation)
+                states.extend(extra)
+                h, successes = step, 0
+                if until_bifurcation:
+                    break
+                continue
+            if detect and bifurcation is not None and state.lambda_min < -lam_tol:
+                post, mode = self._switch(state, switch_amplitude)  # the followed branch lost stability
+                if post is not None:
+                    later.append(Bifurcation(state.intensity, (prev.intensity, state.intensity),
+                                             "secondary instability of the followed branch", mode,
+                                             (prev.lambda_min, state.lambda_min)))
+                    state = post
+            states.append(state)
+            successes += 1
+            if successes >= grow_after:
+                cap = max_step if (bifurcation is not None or not detect) else min(max_step, pre_step_growth * step)
+                h, successes = min(1.5 * h, cap), 0
+        reason = ("stopped after the bifurcation" if until_bifurcation and bifurcation
+                  else "reached the end of the range")
+        return SweepResult(states, bifurcation, True, reason, time.perf_counter() - t0, self.solves, later)
+
+    # ---------------------------------------------------------- helpers
+    def _predicted_solve(self, states, trial, smooth: bool) -> SolveResult:
+        """Solve at ``trial`` from the secant extrapolation of the last two states when both lie on
+        the same branch (falling back to the last state), else from the last state."""
+        prev = states[-1]
+        if smooth and len(states) >= 2 and states[-2].branch == prev.branch:
+            before = states[-2]
+            ratio = (trial - prev.intensity) / (prev.intensity - before.intensity)
+            if 0 < ratio <= 2.0:
+                res = self.solve_at(trial, prev.x + ratio * (prev.x - before.x))
+                if res.converged:
+                    return res
+        return self.solve_at(trial, prev.x)
+
+    @staticmethod
+    def _past(stable: State, state: State, lam_tol: float, jump_aspect: float) -> bool:
+        """Whether ``state`` lies past a loss of stability of the branch through ``stable``."""
+        return state.lambda_min < -lam_tol or stable.shape.aspect - state.shape.aspect > jump_aspect
+
+    def _locate(self, lo: State, hi: State, resolution, lam_tol, jump_aspect, amplitude, stations):
+        """Bisect the bracket (lo stable, hi past), switch branch; returns the Bifurcation and the new states."""
+        primary_hi = hi if hi.lambda_min < -lam_tol and not (lo.shape.aspect - hi.shape.aspect > jump_aspect) else None
+        new_states = []  # stable primary states found while bisecting, in increasing intensity
+        upper = hi.intensity  # the bracket's upper bound (hi is the last state found past it)
+        while upper - lo.intensity > resolution / 4.0:
+            mid = 0.5 * (lo.intensity + upper)
+            res = self.solve_at(mid, lo.x)
+            if not res.converged:
+                res = self.solve_at(mid, lo.x, max_iter=10 * self.solve_options["max_iter"])
+            if not res.converged:  # no equilibrium near the stable branch: the branch has ended before mid
+                upper, primary_hi = mid, None
+                continue
+            state = self.record(mid, res, "primary")
+            if self._past(lo, state, lam_tol, jump_aspect):
+                hi, upper = state, mid
+                jumped = lo.shape.aspect - state.shape.aspect > jump_aspect
+                primary_hi = None if jumped else state
+            else:
+                lo = state
+                new_states.append(state)
+        if primary_hi is not None and primary_hi is hi and hi.intensity == upper:
+            l0, l1 = lo.lambda_min, hi.lambda_min
+            estimate = lo.intensity + (hi.intensity - lo.intensity) * l0 / (l0 - l1)
+            how = "eigenvalue crossing"
+        else:
+            estimate = 0.5 * (lo.intensity + upper)
+            how = "eigenvalue crossing" if primary_hi is not None else "branch jump (Newton left the primary branch)"
+        mode = None
+        self._alternate = None
+        if primary_hi is hi:
+            candidates, mode = self._branches(hi, hi.intensity, amplitude)
+            post = candidates[0] if candidates else hi  # none: could not leave the saddle, keep the primary
+            others = candidates[1:]
+        else:
+            post = hi
+            post.branch = "secondary"
+            others, mode = self._branches(lo, hi.intensity, amplitude)
+        distinct = [c for c in others if _angle_gap(c.shape.bending_angle, post.shape.bending_angle) > 20.0]
+        self._alternate = distinct[0] if distinct else None
+        bif = Bifurcation(float(estimate), (lo.intensity, upper), how, mode, (lo.lambda_min, hi.lambda_min))
+        for s in stations:  # stations inside the bracket
+            if lo.intensity < s < hi.intensity:
+                start = lo if s < estimate else post
+                res = self.solve_at(s, start.x)
+                if res.converged:
+                    new_states.append(self.record(s, res, start.branch))
+        new_states.append(post)
+        if self.verbose:
+            print(f"    bifurcation at I = {estimate:.5f} in [{lo.intensity:.5f}, {upper:.5f}] ({how})", flush=True)
+        return bif, new_states
+
+    def _branches(self, base: State, intensity: float, amplitude: float):
+        """Stable states at ``intensity`` reached from ``base`` perturbed by +- its softest mode.
+
+        Returns them sorted by energy (lowest first) and the scaled mode (N, 3).
+        """
+        w, fields = self.modes(base.x, k=max(self.n_eig, 1))
+        v = fields[0] * (amplitude / np.abs(fields[0]).max())
+        found = []
+        for sign in (1.0, -1.0):
+            res = self.solve_at(intensity, base.x + sign * v)
+            if res.converged:
+                state = self.record(intensity, res, "secondary")
+                if state.lambda_min >= -1e-3 * abs(w[0]):
+                    found.append(state)
+        return sorted(found, key=lambda st: st.energy), v
+
+    def _switch(self, saddle: State, amplitude: float):
+        """Perturb a saddle along its critical mode; the lowest stable state (or None) and the mode."""
+        found, v = self._branches(saddle, saddle.intensity, amplitude)
+        return (found[0] if found else None), v
+
+    def _beyond_fold(self, prev: State, target: float, step: float, jump_iterations: int):
+        """A stable state at ``target`` after the followed branch ended at a fold, and how it was reached.
+
+        First the other branch born at the bifurcation (kept by ``_locate``) is
+        followed up to ``target``; failing that, Newton gets ``jump_iterations``
+        iterations from the last state and descends to whatever minimum it finds.
+        """
+        alternate, self._alternate = self._alternate, None
+        if alternate is not None and alternate.intensity < target:
+            state = self._follow(alternate, target, step)
+            if state is not None:
+                return state, "fold: the followed branch ended; continued on the other branch of the bifurcation"
+        res = self.solve_at(target, prev.x, max_iter=jump_iterations)
+        if not res.converged:
+            return None, res.reason
+        return self.record(target, res, "secondary"), "fold: the followed branch ended, Newton jumped"
+
+    def _follow(self, start: State, target: float, step: float):
+        """Plain continuation of the branch through ``start`` up to ``target``; the final State or None."""
+        chain, h, res = [start], step, None
+        while chain[-1].intensity < target - 1e-12:
+            trial = min(chain[-1].intensity + h, target)
+            res = self._predicted_solve(chain, trial, True)
+            if not res.converged:
+                h /= 2.0
+                if h < step / 16:
+                    return None
+                continue
+            chain.append(_Point(trial, res.x, start.branch))
+            h = min(2.0 * h, 0.1)
+        final = self.record(target, res, start.branch)
+        return final if final.lambda_min >= 0 else None

@@ -1,0 +1,105 @@
+"""Chapter 4 (tape springs) on very coarse meshes: the opposite-sense peak and the post-snap plateau.
+
+The validation module ``validation/ch4_tape_spring.py`` is loaded by path, as
+the CLI does.  Bounds are loose (coarse meshes are stiff) but each fails on a
+wrong sign convention, a missing snap, a wrong moment read-out or a fold that
+does not carry the propagation moment.  The full protocol is ``@pytest.mark.slow``.
+"""
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ddg_shell.references import tape_spring as ts
+
+VALIDATION = Path(__file__).resolve().parents[1] / "validation" / "ch4_tape_spring.py"
+
+
+@pytest.fixture(scope="module")
+def ch4():
+    spec = importlib.util.spec_from_file_location("ddg_validation_ch4_test", VALIDATION)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def setup(ch4):
+    return dict(ch4.load_targets()[0]["setup"])
+
+
+def test_opposite_sense_peak_on_a_coarse_mesh(ch4, setup, tmp_path):
+    """L = 300 mm, h = 3 mm (~900 vertices), 0.5 deg stations to 9 deg: a limit point near 277 N mm at ~9 deg."""
+    tape = ch4.Tape(setup, 3.0, "opposite")
+    branch = ch4.run_branch(tape, "peak", 0.0, 9.0, ch4.opposite_schedule(setup), tmp_path)
+    assert branch.completed, branch.reason
+    i, M_peak, theta_peak = ch4.peak(branch)
+    assert 0.8 * 277 < M_peak < 1.25 * 277  # coarse meshes are stiff: 324 N mm at h = 3
+    assert 7.0 <= theta_peak <= 11.0
+    assert branch.M[-1] < M_peak  # past the peak: the pre-snap branch softens
+    assert branch.M[1] == pytest.approx(2 * branch.M[0], rel=0.05)  # linear start
+    # both ends carry the same moment before the snap, and it is the work conjugate of theta
+    assert np.max(np.abs(branch.data["M_left"] - branch.data["M_right"])) < 0.1 * M_peak  # 6 % at h = 3
+    assert ch4.energy_consistency(branch) < 0.01
+    assert np.max(np.abs(branch.data["pin_force"])) < 1e-6 * M_peak  # the axial pin carries nothing
+
+
+def test_post_snap_plateau_is_the_propagation_moment(ch4, setup, tmp_path):
+    """A short tape (L = 100 mm, h = 2 mm, ~600 vertices) snaps at ~4 deg; after it M sits at Wuest's M*."""
+    setup = dict(setup, L=100.0)
+    tape = ch4.Tape(setup, 2.0, "opposite")
+    schedule = dict(step=1.0, max_step=1.0, min_step=1.0 / 64, stations=True)
+    branch = ch4.run_branch(tape, "plateau", 0.0, 7.0, schedule, tmp_path)
+    assert branch.completed, branch.reason
+    _, M_peak, _ = ch4.peak(branch)
+    sec = ch4.section_of(setup)
+    M_star = ts.maxwell_moment(sec).M_star
+    assert ch4.drops(branch).size >= 1 and branch.M[-1] < 0.2 * M_peak  # it snapped
+    assert ch4.plateau_mean(branch, 6.0, 7.0) == pytest.approx(M_star, rel=0.15)
+    fold = ch4.fold_geometry(tape, branch.x_final)
+    assert fold.kappa_l_fold == pytest.approx(1 / sec.R, rel=0.25)  # the fold is an arc of radius ~R
+    assert abs(fold.kappa_t_centre) < 0.25 / sec.R  # with a flattened cross-section
+
+
+def test_calladine_and_wuest_at_the_spec_geometry(setup):
+    sec = ts.TapeSection(R=setup["R"], alpha=math.radians(setup["alpha_deg"]), t=setup["t"], E=setup["E"],
+                         nu=setup["nu"])
+    assert ts.calladine_opposite(sec) == pytest.approx(29.94, abs=0.01)
+    assert ts.wuest_moment(sec, 1 / sec.R) == pytest.approx(30.0, abs=0.05)
+    assert ts.maxwell_moment(sec, n=2001).M_star == pytest.approx(28.0, rel=0.02)
+
+
+def test_material_curvatures_of_the_rest_tape(ch4, setup):
+    """At rest the discrete curvatures read kappa_t = -1/R across, kappa_l = 0 along (spec sign)."""
+    tape = ch4.Tape(setup, 3.0, "opposite")
+    kappa = ch4.material_curvatures(tape, tape.mesh.X)
+    interior = np.all(tape.mesh.adjacent_face >= 0, axis=1)
+    assert np.median(kappa[interior, 1]) == pytest.approx(-1 / setup["R"], rel=0.02)
+    assert abs(np.median(kappa[interior, 0])) < 1e-3 / setup["R"]
+
+
+def test_hysteresis_of_a_rectangular_loop(ch4):
+    """Loading at M = 2, unloading at M = 1 over 0..1 rad: the exact cycle dissipates 2 (2 - 1) 1 = 2 mJ.
+
+    Sampled every 0.1 rad, the trapezoidal rule smears the two jumps (at 0 and
+    at 1 rad) over one step each: 3.8 in, 2.1 back, 1.7 dissipated, with
+    bounds +-0.3 that contain the exact 2.
+    """
+    theta = np.degrees(np.linspace(0.1, 1.0, 10))
+    load = ch4.Branch("l", 1.0, 1, 0.0, 1.0, {"theta": theta, "M": np.full(10, 2.0)}, True, "", 0, 0.0)
+    back = np.degrees(np.linspace(0.9, 0.0, 10))
+    unload = ch4.Branch("u", 1.0, 1, 1.0, 0.0, {"theta": back, "M": np.full(10, 1.0)}, True, "", 0, 0.0)
+    hy = ch4.hysteresis(load, unload)
+    assert hy["loading_work"] == pytest.approx(3.8, rel=1e-12)
+    assert hy["energy"] == pytest.approx(1.7, rel=1e-12)
+    lo, hi = hy["bounds"]
+    assert lo == pytest.approx(1.4, rel=1e-12) and hi == pytest.approx(2.0, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_full_chapter_4_validation(ch4, tmp_path):
+    """The whole protocol (hours on two cores): all acceptance checks of the full level."""
+    assert ch4.run("full", tmp_path)

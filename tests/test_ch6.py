@@ -1,0 +1,94 @@
+"""Chapter 6 on a coarse cap: end states, a converged climbing-image band and its index-1 saddle."""
+
+import numpy as np
+import pytest
+
+from ddg_shell import paths
+from ddg_shell.paths.cap_eversion import cap_eversion, cyclic_projector
+
+H_COARSE = 1.4  # mm; ~190 vertices
+
+
+@pytest.fixture(scope="module")
+def cap():
+    return cap_eversion(R=10.0, theta=np.radians(60.0), t=1.0, h=H_COARSE, rim="pinned", structured=True)
+
+
+def _relax(cap, band0, project=None):
+    lam = max(paths.estimate_max_curvature(cap.problem.gradient, q) for q in band0)
+    fire = paths.FIRE(dt=0.2 / np.sqrt(lam), dt_max=1.0 / np.sqrt(lam), max_step=0.1 * H_COARSE)
+    band = paths.NudgedElasticBand(cap.problem, band0, k_spring=0.1, project=project)
+    return band.relax(fire, tol=1e-4, max_iter=20000, climb_below=1e-2, climb_after=3000)
+
+
+def test_pinned_cap_has_a_stable_everted_state(cap):
+    assert cap.natural.stable and abs(cap.natural.energy) < 1e-10
+    assert cap.bistable
+    assert cap.apex_height(cap.everted.x) < -0.9 * cap.apex_height(cap.natural.x)
+    assert 1.0 < cap.everted.energy < 3.0  # mJ, about the mirror image's bending energy
+
+
+def test_two_row_clamped_cap_snaps_back():
+    """With the rim band clamped (positions and rotations), Newton from the mirror returns to the natural state."""
+    clamped = cap_eversion(h=H_COARSE, rim="clamped", structured=True)
+    assert clamped.everted.converged and not clamped.bistable
+    assert abs(clamped.everted.energy) < 1e-8
+
+
+@pytest.fixture(scope="module")
+def folded(cap):
+    """The band relaxed from the biased seed of eq. 6.5."""
+    return _relax(cap, cap.biased_band(7))
+
+
+def test_biased_band_converges_to_an_index_one_saddle(cap, folded):
+    result = folded
+    assert result.converged and result.climbing == result.highest
+    assert cap.everted.energy < result.barrier < 4.0
+    cert = paths.certify_saddle(cap.problem, result.saddle)
+    assert cert.index1, cert.describe()
+    assert cap.asymmetry(cap.x(result.saddle)) > 0.1
+
+
+def test_axisymmetric_band_is_higher_and_unstable_to_folds(cap, folded):
+    project = cyclic_projector(cap)
+    result = _relax(cap, cap.linear_band(7), project)
+    assert result.converged
+    saddle = cap.x(result.saddle)
+    assert cap.asymmetry(saddle) < 0.05
+    cert = paths.certify_saddle(cap.problem, result.saddle, basis=project.basis)
+    assert cert.subspace_n_negative == 1  # a saddle of the symmetric problem ...
+    assert cert.n_negative > 1  # ... but not of the full one: a fold lowers it
+    assert folded.barrier < 0.9 * result.barrier
+
+
+def test_symmetry_projector_and_asymmetry_measure(cap):
+    project = cyclic_projector(cap)
+    B = project.basis
+    np.testing.assert_allclose((B.T @ B).toarray(), np.eye(B.shape[1]), atol=1e-12)
+    v = np.random.default_rng(0).standard_normal((2, cap.problem.n))
+    np.testing.assert_allclose(project(project(v)), project(v), atol=1e-12)
+    q_everted = cap.q(cap.everted.x)
+    np.testing.assert_allclose(project(q_everted)[0], q_everted, atol=1e-10)  # the end states are symmetric
+    assert cap.asymmetry(cap.everted.x) < 0.01
+    tilted = cap.everted.x.copy()
+    tilted[:, 2] += 0.5 * cap.mesh.X[:, 0] * (cap.mesh.X[:, 2] > 0)  # a one-sided, non-axisymmetric tilt
+    assert cap.asymmetry(tilted) > 0.05
+
+
+@pytest.mark.slow
+def test_quick_validation_suite(tmp_path):
+    """``ddg-shell validate ch6 --level quick``: every check but the theta = 30 deg end (no everted state) passes."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "validation" / "ch6_neb.py"
+    spec = importlib.util.spec_from_file_location("ch6_neb", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.run("quick", tmp_path)
+    results = json.loads((tmp_path / "ch6" / "results.json").read_text())
+    failed = [c["name"] for c in results["checks"] if c["passed"] is False]
+    assert failed == ["depth sweep end theta = 30 deg"], failed
+    assert (tmp_path / "ch6" / "report.md").exists()

@@ -1,0 +1,796 @@
+"""Chapter 3 validation: photoactive liquid-crystal-elastomer sheets and shells (spec ch. 3, appendix B).
+
+Run as ``ddg-shell validate ch3 [--level quick|full] [--out DIR]``; the CLI
+calls ``run(level, out_dir)``, which writes ``DIR/ch3/`` (``report.md``,
+tables as Markdown and CSV, PNG plots, VTU shapes) and returns True when every
+acceptance check passes.  Published figures are read at run time from
+``thesis_targets.json`` (key ``ch3_photoactive``), found as
+``shared/reference/thesis_targets.json`` above this file or named by
+``$DDG_SHELL_TARGETS``.
+
+The model is ``ddg_shell.active`` (read its docstrings for the law, the sign
+and why the coupled energy is minimized).  Units: lengths in film radii
+(r = 1 cm), intensity in I_ref = 515 W/m^2, E = 1 (energies in E r^3, spring
+constants in E r), nu = ``scenes.NU``.
+
+Sections, in order: flat disc under normal light (bifurcation, states,
+energies) -> analytic zero-stretch cylinder -> Table 3.1 (flat disc and
+spherical cap, psi = 0..60) -> nu sensitivity -> angled light (theta and psi
+families) -> sunflower hinge -> patterned directors -> shells (cap vs radius
+of curvature, cylindrical shell) -> coupling scheme and tolerance.
+"""
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import ddg_shell as ds
+from ddg_shell.active import analytic, scenes, shape, staggered
+from ddg_shell.active import kappa0 as k0
+from ddg_shell.active.sweep import IntensitySweep, SweepResult
+from ddg_shell.post import Check, Column, checks_table, is_monotone, write_table
+
+
+@dataclass(frozen=True)
+class Level:
+    """Mesh sizes (target edge lengths, film radii) and which variants of each family run."""
+
+    h_main: float          # flat disc under normal light, Table 3.1, analytic cylinder
+    h_side: float          # every other scene
+    h_rect: float          # the 2 x 1.3 rectangle
+    theta: tuple           # in-plane angles (deg) at psi = 30, flat disc
+    psi: tuple             # psi family (deg) at theta = 0, flat disc
+    cyl_theta: tuple       # cylindrical shell, psi = 30
+    cyl_psi: tuple         # cylindrical shell, theta = 0
+    cap_radii: tuple       # critical intensity vs radius of curvature (film radii)
+    rect_angles: tuple     # director angles (deg) of the rectangle
+    nu: tuple              # Poisson's ratios of the sensitivity study (besides scenes.NU)
+
+
+LEVELS = {
+    "smoke": Level(0.12, 0.12, 0.12, (0,), (30,), (0,), (30,), (20.0,), (0,), (0.3,)),  # for the tests
+    "quick": Level(0.08, 0.08, 0.08, (0, 90), (15, 30, 60), (0, 90), (30, 60), (5.0, 20.0), (0, 45, 90),
+                   (0.0, 0.3)),
+    "full": Level(0.0171, 0.04, 0.04, (0, 30, 60, 90), (15, 30, 45, 60), (0, 30, 60, 90), (15, 30, 45, 60),
+                  (5.0, 10.025, 20.0, 40.0), (0, 45, 90, 135), (0.0, 0.3)),
+}
+STEP = 0.005          # intensity step before the bifurcation
+MAX_STEP = 0.05       # largest intensity step after it
+RESOLUTION = 0.0025   # required resolution of the critical intensity
+TABLE_TOL = 0.20      # Table 3.1 acceptance: relative deviation
+ANALYTIC_TOL = 0.15   # analytic cylinder acceptance: relative energy difference
+
+
+# ----------------------------------------------------------------------------- reference data
+def targets_path() -> Path:
+    """Location of ``thesis_targets.json`` ($DDG_SHELL_TARGETS, else shared/reference/ above this file)."""
+    if os.environ.get("DDG_SHELL_TARGETS"):
+        return Path(os.environ["DDG_SHELL_TARGETS"])
+    for folder in Path(__file__).resolve().parents:
+        candidate = folder / "shared" / "reference" / "thesis_targets.json"
+        if candidate.exists():
+            return candidate
+    raise FileNotFoundError("thesis_targets.json not found (set DDG_SHELL_TARGETS)")
+
+
+def load_targets() -> dict:
+    return json.loads(targets_path().read_text())["ch3_photoactive"]
+
+
+# ----------------------------------------------------------------------------- running scenes
+class Timer:
+    """Wall time per report section."""
+
+    def __init__(self):
+        self.rows = []
+
+    def add(self, name, t0, note=""):
+        self.rows.append(dict(section=name, time=time.perf_counter() - t0, note=note))
+
+
+def sweep(scene: scenes.Scene, stop: float, *, stations=(), until_bifurcation=False, detect=True, x_init=None,
+          start=0.0, step=STEP, max_step=MAX_STEP, label="") -> SweepResult:
+    """Intensity continuation of a scene (``active.sweep``); prints one line."""
+    runner = IntensitySweep(scene.model, scene.forms, scene.constraints)
+    res = runner.run(stop, step, start=start, x_init=x_init, resolution=RESOLUTION, stations=stations,
+                     max_step=max_step, detect=detect, until_bifurcation=until_bifurcation)
+    bif = res.bifurcation
+    where = f"I_c = {bif.intensity:.5f} [{bif.bracket[0]:.5f}, {bif.bracket[1]:.5f}]" if bif else "no bifurcation"
+    print(f"  [ch3] {label or scene.name}: {len(res.states)} states, {res.solves} solves, {where}, "
+          f"{res.time:.0f} s ({res.reason})", flush=True)
+    return res
+
+
+def flat_disc(h, **kw):
+    return scenes.make_scene(scenes.disc_mesh(h), "flat disc", **kw)
+
+
+def radians(deg):
+    return float(np.radians(deg))
+
+
+def state_row(s, **extra) -> dict:
+    """Table row of a sweep State."""
+    row = dict(I=s.intensity, E=s.energy, E_s=s.stretching, E_b=s.bending, aspect=s.shape.aspect,
+               k_major=s.shape.k_major, k_minor=s.shape.k_minor, bend=s.shape.bending_angle,
+               axis=s.shape.axis_angle, kind=s.shape.kind, lam=s.lambda_min, branch=s.branch)
+    row.update(extra)
+    return row
+
+
+STATE_COLS = [Column("I", "I", ".4f"), Column("branch", "branch"), Column("kind", "shape"),
+              Column("aspect", "aspect", ".3f"), Column("k_major", "k_major", ".4f"),
+              Column("k_minor", "k_minor", ".4f"), Column("axis", "axis [deg]", ".0f"),
+              Column("E_s", "E_stretch", ".3e"), Column("E_b", "E_bend", ".3e"),
+              Column("lam", "lambda_min", ".2e")]
+
+
+def write_vtu(out: Path, name: str, scene: scenes.Scene, x, intensity: float) -> str:
+    """VTU of a state with m.n, the principal curvatures and the height as fields; returns the file name."""
+    scene.model.set_light(intensity)
+    k = scene.shell.principal_curvatures(x)
+    path = out / "vtu" / f"{name}.vtu"
+    path.parent.mkdir(exist_ok=True)
+    ds.mesh.write_vtu(path, scene.mesh, x, point_data={"z": x[:, 2]},
+                      cell_data={"m_dot_n": scene.model.illumination(x), "k1": k[:, 0], "k2": k[:, 1]})
+    return f"vtu/{path.name}"
+
+
+# ----------------------------------------------------------------------------- sections
+def flat_normal_section(out, lv, targets, timer):
+    """Flat disc, normal light: continuation 0 -> 1, bifurcation, the states of Fig. 3.2."""
+    t0 = time.perf_counter()
+    scene = flat_disc(lv.h_main)
+    spec = targets["flat_normal_illumination_states"]
+    stations = sorted({spec["I_edges_curl"], spec["I_cylinder"], 0.5, 1.0})
+    res = sweep(scene, 1.0, stations=stations, label="flat disc, psi = 0")
+    bif = res.bifurcation
+    picks = [("I_c-", max((s for s in res.states if s.intensity <= bif.intensity), key=lambda s: s.intensity)),
+             ("I_c+", min((s for s in res.states if s.intensity > bif.intensity), key=lambda s: s.intensity))]
+    picks += [(f"I={v:g}", res.at(v)) for v in stations]
+    rows = [state_row(s, label=lbl, vtu=write_vtu(out, f"flat_psi0_{lbl.replace('=', '')}", scene, s.x,
+                                                  s.intensity)) for lbl, s in picks]
+    table = write_table(rows, [Column("label", "state")] + STATE_COLS + [Column("vtu", "VTU")], out / "flat_states")
+    plot_shapes(out / "flat_shapes.png", scene.mesh, [(lbl, s.x) for lbl, s in picks])
+    post = res.at(1.0)
+    text = [
+        "## 1. Flat disc under normal light (spec Fig. 3.2)",
+        f"{scene.mesh.n_vertices} vertices, five central vertices clamped, psi = 0.  Continuation from I = 0 "
+        f"with steps <= {STEP} before the bifurcation; {len(res.states)} states, {res.solves} Newton solves, "
+        f"{res.time:.0f} s.",
+        f"**Bifurcation** ({bif.how}): I_c = **{bif.intensity:.4f}**, bracket [{bif.bracket[0]:.5f}, "
+        f"{bif.bracket[1]:.5f}] (width {bif.resolution:.5f} <= {RESOLUTION}); lowest eigenvalues at the "
+        f"bracket ends {bif.eigenvalues[0]:.2e} / {bif.eigenvalues[1]:.2e}.  The branch was switched along the "
+        "critical mode (both signs tried, lower energy kept; no random perturbation).",
+        f"Spec: edges curl at I = {spec['I_edges_curl']}, cylinder at I = {spec['I_cylinder']} (Table 3.1 "
+        f"lists I_c = {targets['critical_intensity_table_3_1']['flat'][0]}).",
+        "", table, "", "![shapes](flat_shapes.png)", "",
+        f"Post-bifurcation shape at I = 1: aspect {post.shape.aspect:.3f} ({post.shape.kind}), curvature "
+        f"{post.shape.k_major:.3f} across an axis at {post.shape.axis_angle:.0f} deg (the axis direction is "
+        "set by the mesh's slight asymmetry, as the spec's footnote says).", ""]
+    timer.add("flat disc, normal light", t0)
+    return scene, res, text
+
+
+def analytic_section(out, scene, res, targets, timer):
+    """Zero-stretch cylinder (eqs. 3.4-3.6) against the simulated state at I = 0.5."""
+    t0 = time.perf_counter()
+    spec = targets["analytic_cylinder_model"]
+    I = spec["I"]
+    state = res.at(I)
+    mat = scene.shell.material
+    sol = analytic.optimal_cylinder(I, mat.nu, mat.thickness, mat.E)
+    axis = radians(state.shape.axis_angle)
+    x_an = analytic.cylinder_positions(scene.mesh.X, sol.rho, axis)
+    rms = float(np.sqrt(np.mean(np.sum((x_an - state.x) ** 2, axis=1))))
+    rel = abs(sol.energy - state.energy) / state.energy
+    write_vtu(out, "analytic_cylinder_I0.5", scene, x_an, I)
+    plot_cross_sections(out / "analytic_cross_sections.png", scene.mesh, state.x, x_an, axis,
+                        scene.mesh.mean_edge_length())
+    rows = [dict(q="radius rho (film radii)", sim=1.0 / state.shape.k_major, ana=sol.rho),
+            dict(q="curvature across the axis", sim=state.shape.k_major, ana=sol.curvature),
+            dict(q="energy (E r^3)", sim=state.energy, ana=sol.energy),
+            dict(q="  of which stretching", sim=state.stretching, ana=0.0)]
+    table = write_table(rows, [Column("q", "quantity"), Column("sim", "simulation", ".5g"),
+                               Column("ana", "analytic", ".5g")], out / "analytic_cylinder")
+    text = ["## 2. Analytic zero-stretch cylinder (spec eqs. 3.4-3.6, Fig. 3.3)",
+            f"I = {I}; the cylinder radius minimizes eq. 3.5 with h* = I cos(y/rho) following the cylinder "
+            f"(eq. 3.6's cos(psi/rho) read as cos(y/rho)); the analytic cylinder is laid along the simulated axis "
+            f"({state.shape.axis_angle:.0f} deg).", "", table, "",
+            f"Energy difference |E_ana - E_sim| / E_sim = **{100 * rel:.1f} %** (spec: "
+            f"{100 * spec['energy_error_vs_simulation']:.1f} %).  RMS distance between the analytic and simulated "
+            f"positions of the same material points: {rms:.4f} film radii.",
+            "", "![cross sections](analytic_cross_sections.png)", ""]
+    check = Check("analytic cylinder energy, I = 0.5", f"within {100 * ANALYTIC_TOL:.0f} % of the simulation",
+                  f"{100 * rel:.1f} % (spec {100 * spec['energy_error_vs_simulation']:.1f} %)",
+                  bool(rel < ANALYTIC_TOL))
+    timer.add("analytic cylinder", t0)
+    return text, [check], dict(rel=rel, rms=rms)
+
+
+def table_section(out, lv, targets, flat_res, timer):
+    """Table 3.1: critical intensity of the flat disc and the spherical cap for psi = 0..60."""
+    t0 = time.perf_counter()
+    spec = targets["critical_intensity_table_3_1"]
+    psis = spec["psi_deg"]
+    results = {"flat": {0: flat_res}, "cap": {}}
+    curves = {}
+    for geometry in ("flat", "cap"):
+        for psi in psis:
+            if psi in results[geometry]:
+                continue
+            mesh = scenes.disc_mesh(lv.h_main) if geometry == "flat" else scenes.cap_mesh(lv.h_main)
+            scene = scenes.make_scene(mesh, geometry, psi=radians(psi))
+            full_curve = geometry == "cap" and psi == 0  # the cap's energy decomposition needs I up to 1
+            results[geometry][psi] = sweep(scene, 1.0 if full_curve else 0.5, until_bifurcation=not full_curve,
+                                           stations=(1.0,) if full_curve else (), label=f"{geometry}, psi = {psi}")
+            if full_curve:
+                curves["cap"] = (scene, results[geometry][psi])
+    rows, checks = [], []
+    ic = {g: np.array([results[g][p].bifurcation.intensity if results[g][p].bifurcation else np.nan for p in psis])
+          for g in results}
+    ref = {"flat": np.array(spec["flat"]), "cap": np.array(spec["spherical_cap_Rc_10.025cm"])}
+    for i, psi in enumerate(psis):
+        row = dict(psi=psi)
+        for g in ("flat", "cap"):
+            b = results[g][psi].bifurcation
+            row[f"{g}"] = ic[g][i]
+            row[f"{g}_spec"] = ref[g][i]
+            row[f"{g}_dev"] = ic[g][i] / ref[g][i] - 1.0
+            row[f"{g}_res"] = b.resolution if b else np.nan
+            row[f"{g}_lam0"] = b.extrapolated if b else np.nan
+            row[f"{g}_cos"] = ic[g][i] * np.cos(radians(psi))
+        rows.append(row)
+    cols = [Column("psi", "psi [deg]"), Column("flat", "flat I_c", ".4f"), Column("flat_spec", "spec", ".4f"),
+            Column("flat_dev", "deviation", "+.0%"), Column("flat_cos", "I_c cos psi", ".4f"),
+            Column("cap", "cap I_c", ".4f"), Column("cap_spec", "spec", ".4f"), Column("cap_dev", "deviation", "+.0%"),
+            Column("flat_res", "bracket (flat)", ".5f"), Column("cap_res", "bracket (cap)", ".5f"),
+            Column("flat_lam0", "lambda_min -> 0 (flat)", ".4f"), Column("cap_lam0", "lambda_min -> 0 (cap)", ".4f")]
+    table = write_table(rows, cols, out / "table_3_1")
+    plot_critical(out / "critical_vs_psi.png", psis, ic, ref)
+    ratios = np.concatenate([ic["flat"] / ref["flat"], ic["cap"] / ref["cap"]])
+    checks.append(Check("Table 3.1 entries", f"every entry within {100 * TABLE_TOL:.0f} % of the spec",
+                        "deviations " + ", ".join(f"{100 * (v - 1):+.0f}%" for v in ratios),
+                        bool(np.all(np.abs(ratios - 1.0) < TABLE_TOL)), "flat psi=0..60, then cap psi=0..60"))
+    checks.append(Check("I_c rises with psi", "non-decreasing in psi, flat and cap",
+                        f"flat {np.round(ic['flat'], 4).tolist()}, cap {np.round(ic['cap'], 4).tolist()}",
+                        bool(np.all(np.diff(ic["flat"]) >= 0) and np.all(np.diff(ic["cap"]) >= 0))))
+    checks.append(Check("cap stiffer than flat", "I_c(cap) > I_c(flat) at every psi",
+                        f"ratios {np.round(ic['cap'] / ic['flat'], 2).tolist()}", bool(np.all(ic["cap"] > ic["flat"]))))
+    small = [i for i, p in enumerate(psis) if p <= 30]
+    spread = float(np.ptp(ic["flat"][small] * np.cos(np.radians(np.array(psis)[small]))) / ic["flat"][0])
+    checks.append(Check("I_c cos psi nearly constant (flat, psi <= 30)", "spread < 5 % of I_c(0)",
+                        f"{100 * spread:.1f} %", bool(spread < 0.05)))
+    res_max = float(np.nanmax([r["flat_res"] for r in rows] + [r["cap_res"] for r in rows]))
+    checks.append(Check("critical-intensity resolution", f"bracket <= {RESOLUTION}", f"largest {res_max:.5f}",
+                        bool(res_max <= RESOLUTION)))
+    text = ["## 3. Table 3.1: critical intensity vs illumination angle",
+            f"Flat disc and spherical cap (radius of curvature 10.025, geodesic radius 1, concave side toward "
+            f"the light: see `scenes.cap_mesh`), {results['flat'][0].states[0].x.shape[0]} vertices, "
+            "five central vertices clamped, theta = 0.  I_c is the loss of stability of the branch that starts "
+            "at the flat/reference state: the Hessian's lowest eigenvalue crossing zero, or, where the mesh's "
+            "slight asymmetry makes the pitchfork imperfect, Newton leaving the bowl branch (aspect drop > 0.1 "
+            "in one step) just before the crossing; 'lambda_min -> 0' is the Hessian's own estimate, the zero of "
+            "the lowest eigenvalue extrapolated from the last two stable states.",
+            "", table, "", "![critical intensity vs psi](critical_vs_psi.png)", ""]
+    timer.add("Table 3.1", t0)
+    return text, checks, results, curves
+
+
+def nu_section(out, lv, timer, ic_default, spec_ic):
+    """How the flat disc's critical intensity (psi = 0) depends on nu, and on the m.n feedback."""
+    t0 = time.perf_counter()
+    rows = [dict(case="light on the current normal", nu=scenes.NU, ic=ic_default)]
+    for nu in lv.nu:
+        res = sweep(flat_disc(lv.h_main, nu=nu), 0.5, until_bifurcation=True, label=f"flat disc, nu = {nu}")
+        rows.append(dict(case="light on the current normal", nu=nu,
+                         ic=res.bifurcation.intensity if res.bifurcation else np.nan))
+    rows.sort(key=lambda r: r["nu"])
+    classical = flat_disc(lv.h_main)
+    classical.model.coupling = "frozen"
+    classical.model.freeze(classical.mesh.X)  # b* = I A everywhere: a plate with uniform natural curvature
+    res = sweep(classical, 0.5, until_bifurcation=True, label="flat disc, uniform natural curvature")
+    rows.append(dict(case="uniform natural curvature I (no m.n feedback)", nu=scenes.NU,
+                     ic=res.bifurcation.intensity if res.bifurcation else np.nan))
+    for r in rows:
+        r["ratio"] = r["ic"] / ic_default
+        r["spec"] = r["ic"] / spec_ic - 1.0
+    table = write_table(rows, [Column("case", "model"), Column("nu", "nu", ".2f"), Column("ic", "I_c (psi = 0)", ".4f"),
+                               Column("ratio", f"/ I_c(nu = {scenes.NU})", ".2f"),
+                               Column("spec", "vs spec", "+.0%")], out / "nu_sensitivity")
+    text = ["## 4. Poisson's ratio, and where the Table 3.1 gap comes from",
+            f"The spec gives no nu.  We use nu = {scenes.NU}: liquid-crystal elastomers are nearly incompressible "
+            "rubbers (plane-stress nu -> 1/2), and 0.49 is what the thesis uses for its other elastomer "
+            "(chapter 6).  The last row freezes b* at the flat state (a plate with uniform natural curvature I, "
+            f"the classical Mansfield problem): it bifurcates at I_c = {rows[-1]['ic']:.4f} against "
+            f"{ic_default:.4f} with the feedback, so the light's feedback through m.n hardly moves I_c.  The "
+            f"spec's flat-disc I_c(0) = {spec_ic} is {spec_ic / ic_default:.2f}x our value at nu = {scenes.NU} and "
+            f"{spec_ic / max(r['ic'] for r in rows):.2f}x our largest (nu = {min(r['nu'] for r in rows):g}).",
+            "", table, ""]
+    timer.add("nu sensitivity", t0)
+    return text
+
+
+def angled_section(out, lv, timer):
+    """Angled light on the clamped flat disc: theta family at psi = 30 and psi family at theta = 0, states at I = 1."""
+    t0 = time.perf_counter()
+    cases = sorted({(30, t) for t in lv.theta} | {(p, 0) for p in lv.psi})
+    rows, shapes, keep = [], [], {}
+    for psi, theta in cases:
+        scene = flat_disc(lv.h_side, psi=radians(psi), theta=radians(theta))
+        res = sweep(scene, 1.0, stations=(1.0,), label=f"flat disc, psi = {psi}, theta = {theta}")
+        s = res.states[-1]
+        gap = _angle_gap(s.shape.axis_angle, theta)
+        rows.append(state_row(s, psi=psi, theta=theta, ic=res.bifurcation.intensity if res.bifurcation else np.nan,
+                              gap=gap, n_inst=len(res.instabilities),
+                              vtu=write_vtu(out, f"flat_psi{psi}_theta{theta}_I1", scene, s.x, 1.0)))
+        shapes.append((f"psi={psi}, theta={theta}", scene.mesh, s.x))
+        keep[(psi, theta)] = (scene, res)
+    cols = [Column("psi", "psi"), Column("theta", "theta"), Column("ic", "first I_c", ".4f"),
+            Column("n_inst", "instabilities"), Column("axis", "axis at I=1 [deg]", ".0f"),
+            Column("gap", "|axis - theta| [deg]", ".0f"), Column("aspect", "aspect", ".3f"),
+            Column("k_major", "k_major", ".3f"), Column("E", "E", ".3e"), Column("vtu", "VTU")]
+    table = write_table(rows, cols, out / "angled_light")
+    plot_shapes(out / "angled_shapes.png", None, shapes)
+    text = ["## 5. Angled light (spec Figs. 3.4, 3.5)",
+            f"Clamped flat disc ({shapes[0][1].n_vertices} vertices), continuation 0 -> 1.  'axis' is the "
+            "generator direction of the rolled sheet (cone/cylinder axis) from the area-averaged material "
+            "curvature; the spec says the axis follows the light's in-plane direction theta.", "", table, "",
+            "![angled light](angled_shapes.png)", ""]
+    timer.add("angled light", t0)
+    return text, keep
+
+
+def sunflower_section(out, lv, targets, clamped, timer):
+    """Spring hinge (eq. 3.7) at psi = 30, I = 1: continuation in the spring constant from the clamped state."""
+    t0 = time.perf_counter()
+    spec = targets["sunflower"]
+    I, psi = spec["I"], spec["psi_deg"]
+    scene0, res0 = clamped
+    x = res0.at(I).x
+    springs = [("springs", k) for k in sorted(spec["k_tilde"], reverse=True)]
+    supports = [("clamped", None)] + springs + [("pinned", None)]
+    rows, shapes = [], []
+    for support, k in supports:
+        scene = scenes.make_scene(scene0.mesh, "sunflower", psi=radians(psi), support=support, k_tilde=k)
+        runner = IntensitySweep(scene.model, scene.forms, scene.constraints)
+        res = runner.solve_at(I, x, max_iter=3000)
+        if not res.converged:
+            rows.append(dict(support=support, k=k, note=res.reason))
+            continue
+        x = res.x
+        state = runner.record(I, res, support)
+        hinge = shape.tilt_angle(shape.plane_normal(x, scene.centre_nodes))
+        mean = shape.tilt_angle(shape.mean_normal(scene.mesh, x))
+        rows.append(dict(support=support, k=k, hinge=hinge, mean=mean, E_b=state.bending, E_s=state.stretching,
+                         E_k=state.other_energy, mn=float(np.mean(scene.model.illumination(x))),
+                         aspect=state.shape.aspect,
+                         lam=state.lambda_min, its=res.iterations,
+                         vtu=write_vtu(out, f"sunflower_{support}_{k}", scene, x, I)))
+        shapes.append((f"{support}" + (f" k~={k:g}" if k else ""), scene.mesh, x))
+    clamped_bend = rows[0]["E_b"]
+    for r in rows:
+        r["bend_ratio"] = r.get("E_b", np.nan) / clamped_bend
+    cols = [Column("support", "support"), Column("k", "k~", ".0e"), Column("hinge", "hinge rotation [deg]", ".2f"),
+            Column("mean", "mean-normal tilt [deg]", ".2f"), Column("mn", "mean m.n", ".3f"),
+            Column("E_b", "E_bend", ".3e"), Column("bend_ratio", "E_bend / clamped", ".2e"),
+            Column("E_k", "E_spring", ".3e"), Column("aspect", "aspect", ".3f"), Column("its", "Newton its"),
+            Column("vtu", "VTU")]
+    table = write_table(rows, cols, out / "sunflower")
+    plot_shapes(out / "sunflower_shapes.png", None, shapes)
+    plot_sunflower(out / "sunflower.png", rows)
+    rotation = [r.get("hinge", np.nan) for r in rows]
+    checks = [Check("sunflower rotation vs hinge stiffness", "hinge rotation grows as k~ falls (clamped -> pinned)",
+                    ", ".join(f"{v:.2f}" for v in rotation), bool(is_monotone(rotation, increasing=True))),
+              Check("pinned sunflower bending", "E_bend(pinned) < 1 % of E_bend(clamped)",
+                    f"{100 * rows[-1].get('bend_ratio', np.nan):.2e} %", bool(rows[-1].get("bend_ratio", 1.0) < 0.01))]
+    text = ["## 6. The artificial sunflower: spring hinge (spec eq. 3.7, Fig. 3.6)",
+            f"psi = {psi}, theta = 0, I = {I}.  The centre vertex is fixed and its four nearest neighbours are tied by "
+            "zero-length springs (constant k~ rescaled to the mesh so that the hinge's torsional stiffness matches "
+            "the thesis's 12417-node mesh, see `scenes`); 'clamped' fixes all five, 'pinned' only the centre.  The "
+            "states are a continuation in the hinge stiffness at I = 1, each starting from the previous one "
+            "(clamped state from section 5).  Rotation: tilt of the plane through the five central vertices.",
+            "", table, "", "![sunflower](sunflower.png)", "", "![sunflower shapes](sunflower_shapes.png)", ""]
+    timer.add("sunflower", t0)
+    return text, checks
+
+
+def patterned_section(out, lv, targets, iso_state, timer):
+    """+1 azimuthal defect at I = 2 vs the isotropic disc at I = 1; uniform directors on the rectangle at I = 5."""
+    t0 = time.perf_counter()
+    spec = targets["patterned"]
+    mesh = scenes.disc_mesh(lv.h_side)
+    scene = scenes.make_scene(mesh, "defect", kappa0=k0.nematic(mesh, k0.azimuthal_director(mesh)))
+    I_def = spec["plus_one_azimuthal_defect_I"]
+    res = sweep(scene, I_def, stations=(1.0, I_def), label="+1 defect disc")
+    d = res.at(I_def)
+    iso_scene, iso = iso_state
+    rows = [state_row(d, case=f"+1 defect, I = {I_def}", mean_k=d.shape.k_mean_abs,
+                      ic=res.bifurcation.intensity if res.bifurcation else np.nan,
+                      vtu=write_vtu(out, "defect_I2", scene, d.x, I_def)),
+            state_row(iso, case="isotropic, I = 1", mean_k=iso.shape.k_mean_abs)]
+    table1 = write_table(rows, [Column("case", "case"), Column("ic", "I_c", ".4f")] + STATE_COLS[2:7] +
+                         [Column("mean_k", "mean |k|", ".4f"), Column("E", "E", ".3e")], out / "defect")
+    # rectangle
+    lx, ly = spec["rectangle_cm"]
+    r_clamp = 0.5 * spec["rectangle_clamp_diameter_cm"]
+    rect = scenes.rectangle_mesh(lv.h_rect, lx, ly)
+    clamp = np.nonzero(np.hypot(rect.X[:, 0], rect.X[:, 1]) <= r_clamp)[0]
+    I_rect = spec["rectangle_I"]
+    rrows, shapes, gaps = [], [(f"+1 defect, I={I_def}", mesh, d.x), ("isotropic, I=1", iso_scene.mesh, iso.x)], []
+    for angle in lv.rect_angles:
+        sc = scenes.make_scene(rect, "rectangle", kappa0=k0.nematic(rect, k0.uniform_director(rect, radians(angle))),
+                               clamp_nodes=clamp)
+        rr = sweep(sc, I_rect, stations=(I_rect,), step=0.05, max_step=0.1, label=f"rectangle, director {angle} deg")
+        s = rr.states[-1]
+        gap = _angle_gap(s.shape.bending_angle, angle)
+        gaps.append(gap)
+        rrows.append(state_row(s, director=angle, gap=gap, vtu=write_vtu(out, f"rectangle_d{angle}", sc, s.x, I_rect)))
+        shapes.append((f"director {angle} deg, I={I_rect:g}", rect, s.x))
+    table2 = write_table(rrows, [Column("director", "director [deg]"), Column("bend", "bending direction [deg]", ".0f"),
+                                 Column("gap", "|bend - director| [deg]", ".0f"),
+                                 Column("axis", "fold axis [deg]", ".0f"),
+                                 Column("aspect", "aspect", ".3f"), Column("k_major", "k_major", ".3f"),
+                                 Column("vtu", "VTU")], out / "rectangle")
+    plot_shapes(out / "patterned_shapes.png", None, shapes)
+    checks = [Check("director sets the bending direction (rectangle)", "curls along the director: |bend - d| < 20 deg",
+                    ", ".join(f"{g:.0f}" for g in gaps), bool(max(gaps) < 20.0))]
+    text = ["## 7. Patterned directors (spec Figs. 3.7, 3.8)",
+            "kappa0 = d d - 1/2 d_perp d_perp (eq. 3.8): along the director the lit face contracts, so the film "
+            "curls *along* d (curvature +I), with -I/2 across; its fold axis is perpendicular to d (the spec's "
+            "'bends perpendicular to the director').", "", table1, "",
+            f"Rectangle {lx} x {ly}, central disc of diameter {2 * r_clamp} clamped ({rect.n_vertices} vertices), "
+            f"I = {I_rect}:", "", table2, "", "![patterned](patterned_shapes.png)", ""]
+    timer.add("patterned directors", t0)
+    return text, checks
+
+
+def shells_section(out, lv, timer, flat_ic):
+    """Spherical cap: I_c vs radius of curvature; cylindrical shell under angled light."""
+    t0 = time.perf_counter()
+    rows = []
+    for rc in lv.cap_radii:
+        res = sweep(scenes.make_scene(scenes.cap_mesh(lv.h_side, rc), "cap"), 1.0, until_bifurcation=True,
+                    label=f"cap, Rc = {rc}")
+        rows.append(dict(rc=rc, ic=res.bifurcation.intensity if res.bifurcation else np.nan))
+    rows.append(dict(rc=np.inf, ic=flat_ic))
+    table1 = write_table(rows, [Column("rc", "radius of curvature (film radii)", ".3f"),
+                                Column("ic", "I_c (psi = 0)", ".4f")], out / "cap_vs_radius")
+    plot_rc(out / "cap_vs_radius.png", rows)
+    dome_stop = 0.15
+    dome = sweep(scenes.make_scene(scenes.cap_mesh(lv.h_side, concave_up=False), "dome"), dome_stop,
+                 until_bifurcation=True, max_step=0.01, label="cap lit on its convex side")
+    dome_ic = dome.bifurcation.intensity if dome.bifurcation else None
+    dome_text = (f"Lit on its convex side instead (a dome, which the light flattens), the cap loses stability at "
+                 f"I = {dome_ic:.4f}." if dome_ic is not None else
+                 f"Lit on its convex side instead (a dome, which the light flattens), the cap does not lose stability "
+                 f"up to I = {dome_stop} (lowest eigenvalue {dome.states[-1].lambda_min:.2e} there), which is why "
+                 "the concave side faces the light in Table 3.1.")
+    cases = sorted({(30, t) for t in lv.cyl_theta} | {(p, 0) for p in lv.cyl_psi})
+    crows, shapes = [], []
+    for psi, theta in cases:
+        sc = scenes.make_scene(scenes.cylinder_shell_mesh(lv.h_side), "cylindrical shell", psi=radians(psi),
+                               theta=radians(theta))
+        res = sweep(sc, 1.0, stations=(1.0,), label=f"cylindrical shell, psi = {psi}, theta = {theta}")
+        s = res.states[-1]
+        crows.append(state_row(s, psi=psi, theta=theta, n_inst=len(res.instabilities),
+                               vtu=write_vtu(out, f"cylshell_psi{psi}_theta{theta}", sc, s.x, 1.0)))
+        shapes.append((f"psi={psi}, theta={theta}", sc.mesh, s.x))
+    table2 = write_table(crows, [Column("psi", "psi"), Column("theta", "theta"), Column("n_inst", "instabilities"),
+                                 Column("axis", "axis at I=1 [deg]", ".0f"), Column("aspect", "aspect", ".3f"),
+                                 Column("k_major", "k_major", ".3f"), Column("E", "E", ".3e"), Column("vtu", "VTU")],
+                         out / "cylindrical_shell")
+    plot_shapes(out / "cylindrical_shell_shapes.png", None, shapes)
+    text = ["## 8. Shells (spec Figs. 3.9-3.13)",
+            "Spherical cap, I_c against the radius of curvature (psi = 0; 'inf' is the flat disc):", "", table1, "",
+            "![cap vs radius](cap_vs_radius.png)", "", dome_text, "",
+            "Cylindrical shell (radius of curvature 10.025, reference axis x, concave side toward the light), "
+            "states at I = 1 ('axis' is the generator direction of the deformed shell; the reference axis is 0 deg):",
+            "", table2, "", "![cylindrical shell](cylindrical_shell_shapes.png)", ""]
+    timer.add("shells", t0)
+    return text
+
+
+def energy_section(out, curves, timer):
+    """Energy decomposition against intensity with the bifurcations marked (spec Fig. 3.12)."""
+    t0 = time.perf_counter()
+    plot_energy(out / "energy_vs_I.png", curves)
+    plot_eigen(out / "eigenvalue_vs_I.png", curves)
+    rows = []
+    for name, res in curves.items():
+        for s in res.states:
+            rows.append(dict(case=name, I=s.intensity, E=s.energy, E_s=s.stretching, E_b=s.bending, lam=s.lambda_min,
+                             aspect=s.shape.aspect, branch=s.branch))
+    write_table(rows, [Column("case", "case"), Column("I", "I", ".5f"), Column("E", "E", ".4e"),
+                       Column("E_s", "E_stretch", ".4e"), Column("E_b", "E_bend", ".4e"),
+                       Column("lam", "lambda_min", ".3e"), Column("aspect", "aspect", ".3f"),
+                       Column("branch", "branch")], out / "energy_vs_I")
+    text = ["## 9. Energy decomposition (spec Fig. 3.12)",
+            "Energies in units of E r^3 (E = 1, r = film radius) against intensity; circles mark the located "
+            "bifurcations.  All curves: `energy_vs_I.csv`.", "", "![energy](energy_vs_I.png)", "",
+            "![lowest eigenvalue](eigenvalue_vs_I.png)", ""]
+    timer.add("energy plots", t0)
+    return text
+
+
+def coupling_section(out, scene, res, timer):
+    """The state does not depend on the solver tolerance; the frozen (staggered) fixed point for comparison."""
+    t0 = time.perf_counter()
+    I = 0.5
+    base = res.at(I)
+    start = res.states[[i for i, s in enumerate(res.states) if s.intensity < I][-1]].x
+    runner = IntensitySweep(scene.model, scene.forms, scene.constraints)
+    defaults = dict(runner.solve_options)
+    rows = []
+    for label, opts in (("variational, loose (rtol 1e-5, decrement 1e-8)", dict(rtol=1e-5, decrement_rtol=1e-8)),
+                        ("variational, default", {}),
+                        ("variational, tight (rtol 1e-12, decrement 1e-16)", dict(rtol=1e-12, decrement_rtol=1e-16))):
+        runner.solve_options = {**defaults, **opts}
+        r = runner.solve_at(I, start)
+        rows.append(dict(scheme=label, dx=float(np.abs(r.x - base.x).max()), E=scene.forms.energy(r.x),
+                         k=shape.shape_measure(scene.shell, r.x).k_major, its=r.iterations))
+    scene.model.set_light(I)
+    for tol in (1e-4, 1e-8):
+        st = staggered.solve_staggered(scene.model, scene.forms, scene.constraints, base.x, tol=tol,
+                                       solve_options=defaults)
+        scene.model.set_light(I)
+        scene.model.freeze(st.x)
+        scene.model.coupling = "frozen"
+        E = scene.forms.energy(st.x)
+        scene.model.coupling = "variational"
+        rows.append(dict(scheme=f"staggered frozen-b* fixed point, tol {tol:g}", dx=float(np.abs(st.x - base.x).max()),
+                         E=E, k=shape.shape_measure(scene.shell, st.x).k_major, its=st.newton_iterations,
+                         passes=st.passes))
+    table = write_table(rows, [Column("scheme", "scheme"), Column("dx", "max |x - x_default|", ".2e"),
+                               Column("E", "energy", ".6e"), Column("k", "k_major", ".5f"),
+                               Column("its", "Newton its"), Column("passes", "passes")], out / "coupling")
+    tight = rows[2]["dx"]
+    stag = [r for r in rows if r["scheme"].startswith("staggered")]
+    stag_dk = abs(stag[0]["k"] - stag[1]["k"])
+    check = Check("state independent of the solver tolerance",
+                  "default vs tight: max |dx| < 1e-6 film radii; staggered tol 1e-4 vs 1e-8: |dk| < 1e-4",
+                  f"{tight:.1e} film radii; staggered {stag_dk:.1e} (loose Newton: {rows[0]['dx']:.1e})",
+                  bool(tight < 1e-6 and stag_dk < 1e-4))
+    text = ["## 10. Coupling scheme and tolerance",
+            f"Flat disc, psi = 0, I = {I}, solved from the previous continuation state.  The default scheme minimizes "
+            "the coupled energy Pi(x) = E(x; b*(x)) with its exact Hessian (see `active.model`); the staggered "
+            "scheme (h* frozen in each Newton solve, fixed point on m.n) solves a different problem and is shown "
+            "for comparison (started from the variational state).", "", table, ""]
+    timer.add("coupling and tolerance", t0)
+    return text, [check]
+
+
+# ----------------------------------------------------------------------------- driver
+def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
+    """Run the chapter-3 validation at ``level`` and write ``out_dir/ch3``; True when all checks pass."""
+    if level not in LEVELS:
+        raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
+    t_start = time.perf_counter()
+    lv = LEVELS[level]
+    out = Path(out_dir) / "ch3"
+    out.mkdir(parents=True, exist_ok=True)
+    targets = load_targets()
+    timer, sections, checks = Timer(), [], []
+
+    scene, flat, text = flat_normal_section(out, lv, targets, timer)
+    sections += text
+    post = flat.at(1.0)
+    checks.append(Check("post-bifurcation shape of the flat disc", "cylindrical at I = 1 (aspect < 0.3)",
+                        f"aspect {post.shape.aspect:.3f}", bool(post.shape.aspect < 0.3)))
+    text, chk, _ = analytic_section(out, scene, flat, targets, timer)
+    sections += text
+    checks += chk
+    text, chk, table_results, curves = table_section(out, lv, targets, flat, timer)
+    sections += text
+    checks += chk
+    sections += nu_section(out, lv, timer, flat.bifurcation.intensity,
+                           targets["critical_intensity_table_3_1"]["flat"][0])
+    text, angled = angled_section(out, lv, timer)
+    sections += text
+    text, chk = sunflower_section(out, lv, targets, angled[(30, 0)], timer)
+    sections += text
+    checks += chk
+    text, chk = patterned_section(out, lv, targets, (scene, flat.at(1.0)), timer)
+    sections += text
+    checks += chk
+    sections += shells_section(out, lv, timer, flat.bifurcation.intensity)
+    energy_curves = {"flat, psi = 0": flat, "flat, psi = 30": angled[(30, 0)][1]}
+    if "cap" in curves:
+        energy_curves["cap, psi = 0"] = curves["cap"][1]
+    sections += energy_section(out, energy_curves, timer)
+    text, chk = coupling_section(out, scene, flat, timer)
+    sections += text
+    checks += chk
+
+    elapsed = time.perf_counter() - t_start
+    write_report(out, level, lv, elapsed, checks, sections, timer)
+    ok = all(c.passed is not False for c in checks)
+    print(f"  [ch3] report: {out / 'report.md'} ({elapsed:.0f} s, {'all checks pass' if ok else 'CHECKS FAILED'})")
+    return ok
+
+
+def write_report(out, level, lv, elapsed, checks, sections, timer):
+    not_run = []
+    full = LEVELS["full"]
+    for name, have, want in (("theta family (flat, psi = 30)", lv.theta, full.theta),
+                             ("psi family (flat)", lv.psi, full.psi),
+                             ("cylindrical shell, theta", lv.cyl_theta, full.cyl_theta),
+                             ("cylindrical shell, psi", lv.cyl_psi, full.cyl_psi),
+                             ("cap radii", lv.cap_radii, full.cap_radii),
+                             ("rectangle director angles", lv.rect_angles, full.rect_angles)):
+        missing = [v for v in want if v not in have]
+        if missing:
+            not_run.append(f"- {name}: {missing} (run `--level full`)")
+    times = write_table(timer.rows, [Column("section", "section"), Column("time", "wall time [s]", ".0f")],
+                        out / "run_times")
+    lines = [f"# Chapter 3: photoactive LCE sheets and shells — validation report ({level})", "",
+             f"Total run time {elapsed:.0f} s on this machine (single thread).  Model: `ddg_shell.active` "
+             f"(coupled energy Pi(x) = E(x; b*(x)), b* = b_bar - I (m.n) K0 on the current normal; exact gradient "
+             f"and Hessian).  Film: t = {scenes.THICKNESS} film radii (30 um / 1 cm), E = 1, nu = {scenes.NU}.  "
+             f"Meshes: target edge {lv.h_main} (flat disc, Table 3.1), {lv.h_side} (other scenes).", "",
+             "## Acceptance checks", "", checks_table(checks), ""]
+    lines += sections
+    lines += ["## Run times", "", times, ""]
+    lines += ["## Not run at this level", ""] + (not_run or ["- nothing"]) + [""]
+    (out / "report.md").write_text("\n".join(lines))
+
+
+def _angle_gap(a, b):
+    d = abs(a - b) % 180.0
+    return min(d, 180.0 - d)
+
+
+# ----------------------------------------------------------------------------- plots (matplotlib, lazily)
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_shapes(path, mesh, items):
+    """Deformed shapes from two views (isometric, top coloured by height); items (label, x) or (label, mesh, x)."""
+    plt = _pyplot()
+    items = [(it[0], mesh, it[1]) if len(it) == 2 else it for it in items]
+    n = len(items)
+    fig = plt.figure(figsize=(3.0 * n, 5.6))
+    for i, (label, m, x) in enumerate(items):
+        ax = fig.add_subplot(2, n, i + 1, projection="3d")
+        ax.plot_trisurf(x[:, 0], x[:, 1], x[:, 2], triangles=m.faces, cmap="viridis", linewidth=0.0,
+                        antialiased=False)
+        ext = np.ptp(x, axis=0)
+        ax.set_box_aspect(np.maximum(ext, 0.05 * ext.max()))
+        ax.view_init(25, -60)
+        ax.set_title(label, fontsize=8)
+        ax.set_axis_off()
+        ax2 = fig.add_subplot(2, n, n + i + 1)
+        tp = ax2.tripcolor(x[:, 0], x[:, 1], m.faces, x[:, 2], shading="gouraud", cmap="viridis")
+        ax2.set_aspect("equal")
+        ax2.set_xticks([])
+        ax2.set_yticks([])
+        fig.colorbar(tp, ax=ax2, shrink=0.7, label="z")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_critical(path, psis, ic, ref):
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for g, c in (("flat", "C0"), ("cap", "C1")):
+        ax.plot(psis, ic[g], "o-", color=c, label=f"{g} (this model)")
+        ax.plot(psis, ref[g], "s--", color=c, alpha=0.6, label=f"{g} (spec Table 3.1)")
+        ax.plot(psis, ic[g][0] / np.cos(np.radians(psis)), ":", color=c, lw=1, label=f"{g}: I_c(0) / cos psi")
+    ax.set(xlabel="psi [deg]", ylabel="critical intensity I_c", title="critical intensity vs psi")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_cross_sections(path, mesh, x_sim, x_an, axis, h):
+    """Cross-sections at x~ = 0, 0.25 (across the axis) and y~ = 0, 0.25 (along it), simulation vs analytic."""
+    plt = _pyplot()
+    c, s = np.cos(axis), np.sin(axis)
+    along = mesh.X[:, 0] * c + mesh.X[:, 1] * s
+    across = -mesh.X[:, 0] * s + mesh.X[:, 1] * c
+    fig, axes = plt.subplots(1, 4, figsize=(14, 3.2))
+    cuts = ((along, across, 0.0, "x~ = 0"), (along, across, 0.25, "x~ = 0.25"),
+            (across, along, 0.0, "y~ = 0"), (across, along, 0.25, "y~ = 0.25"))
+    for ax, (coord, other, val, name) in zip(axes, cuts):
+        sel = np.abs(coord - val) < 0.6 * h
+        o = np.argsort(other[sel])
+        ax.plot(other[sel][o], x_sim[sel, 2][o], "o", ms=3, label="simulation")
+        ax.plot(other[sel][o], x_an[sel, 2][o], "-", color="C3", label="analytic")
+        ax.set(title=name, xlabel="reference coordinate", ylabel="z")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_energy(path, curves):
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    for (name, res), color in zip(curves.items(), ("C0", "C1", "C2", "C3")):
+        I = res.intensities
+        for ax, key, title in zip(axes, ("energy", "stretching", "bending"), ("total", "stretching", "bending")):
+            y = res.series(key)
+            ax.plot(I, y, ".-", color=color, label=name, ms=3)
+            for b in res.instabilities[:1]:
+                ax.plot(b.intensity, np.interp(b.intensity, I, y), "o", mfc="none", ms=9, color=color)
+            ax.set(title=f"{title} energy", xlabel="I", ylabel="E / (E r^3)", xscale="log", yscale="log")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_eigen(path, curves):
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for (name, res), color in zip(curves.items(), ("C0", "C1", "C2", "C3")):
+        I = res.intensities
+        ax.plot(I, res.series("lambda_min"), ".-", color=color, ms=3, label=name)
+        if res.bifurcation:
+            ax.axvline(res.bifurcation.intensity, color=color, lw=0.8, ls=":")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set(xlabel="I", ylabel="lowest eigenvalue of the reduced Hessian", xscale="log", xlim=(2e-3, 1.0))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_rc(path, rows):
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    finite = [r for r in rows if np.isfinite(r["rc"])]
+    ax.plot([r["rc"] for r in finite], [r["ic"] for r in finite], "o-", label="spherical cap")
+    flat = [r["ic"] for r in rows if not np.isfinite(r["rc"])]
+    if flat:
+        ax.axhline(flat[0], ls=":", color="k", label="flat disc")
+    ax.set(xlabel="radius of curvature / film radius", ylabel="I_c", xscale="log")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_sunflower(path, rows):
+    plt = _pyplot()
+    good = [r for r in rows if "hinge" in r]
+    labels = [r["support"] if r["k"] is None else f"{r['k']:.0e}" for r in good]
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax.plot(range(len(good)), [r["hinge"] for r in good], "o-", label="hinge rotation [deg]")
+    ax.set_xticks(range(len(good)))
+    ax.set_xticklabels(labels, fontsize=7)
+    ax.set(xlabel="support (k~)", ylabel="rotation [deg]")
+    ax2 = ax.twinx()
+    ax2.semilogy(range(len(good)), [max(r["E_b"], 1e-30) for r in good], "s--", color="C1", label="bending energy")
+    ax2.set_ylabel("E_bend / (E r^3)")
+    ax.grid(True, alpha=0.3)
+    fig.legend(fontsize=7, loc="upper center")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    import sys
+
+    level_arg = sys.argv[1] if len(sys.argv) > 1 else "quick"
+    out_arg = Path(sys.argv[2] if len(sys.argv) > 2 else "reports")
+    sys.exit(0 if run(level_arg, out_arg) else 1)
