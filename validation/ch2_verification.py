@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 import ddg_shell as ds
+from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell import problems as pb
 from ddg_shell.constraints import ConstraintMap
 from ddg_shell.post import (Check, Column, checks_table, convergence_plot, deformed_shape_plot, error_time_plot,
@@ -74,15 +75,8 @@ QUICK_BUDGET_S = 300.0
 
 # ----------------------------------------------------------------------------- reference data
 def targets_path() -> Path:
-    """Location of ``thesis_targets.json`` ($DDG_SHELL_TARGETS, else shared/reference/ above this file)."""
-    if os.environ.get("DDG_SHELL_TARGETS"):
-        return Path(os.environ["DDG_SHELL_TARGETS"])
-    here = Path(__file__).resolve()
-    for folder in here.parents:
-        candidate = folder / "shared" / "reference" / "thesis_targets.json"
-        if candidate.exists():
-            return candidate
-    raise FileNotFoundError("thesis_targets.json not found (set DDG_SHELL_TARGETS)")
+    """Location of ``thesis_targets.json`` (``ddg_shell.references.targets``)."""
+    return thesis_targets_path()
 
 
 def load_targets() -> dict:

@@ -21,7 +21,6 @@ of curvature, cylindrical shell) -> coupling scheme and tolerance.
 """
 
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 import ddg_shell as ds
+from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.active import analytic, scenes, shape, staggered
 from ddg_shell.active import kappa0 as k0
 from ddg_shell.active.sweep import IntensitySweep, SweepResult
@@ -67,14 +67,8 @@ ANALYTIC_TOL = 0.15   # analytic cylinder acceptance: relative energy difference
 
 # ----------------------------------------------------------------------------- reference data
 def targets_path() -> Path:
-    """Location of ``thesis_targets.json`` ($DDG_SHELL_TARGETS, else shared/reference/ above this file)."""
-    if os.environ.get("DDG_SHELL_TARGETS"):
-        return Path(os.environ["DDG_SHELL_TARGETS"])
-    for folder in Path(__file__).resolve().parents:
-        candidate = folder / "shared" / "reference" / "thesis_targets.json"
-        if candidate.exists():
-            return candidate
-    raise FileNotFoundError("thesis_targets.json not found (set DDG_SHELL_TARGETS)")
+    """Location of ``thesis_targets.json`` (``ddg_shell.references.targets``)."""
+    return thesis_targets_path()
 
 
 def load_targets() -> dict:
@@ -696,20 +690,31 @@ def plot_critical(path, psis, ic, ref):
 
 
 def plot_cross_sections(path, mesh, x_sim, x_an, axis, h):
-    """Cross-sections at x~ = 0, 0.25 (across the axis) and y~ = 0, 0.25 (along it), simulation vs analytic."""
+    """Height along the cuts x~ = 0, 0.25 (across the axis) and y~ = 0, 0.25 (along it), sim vs analytic.
+
+    ``x~`` runs along the cylinder axis (angle ``axis`` in the reference plane), ``y~`` across it; both
+    heights are interpolated linearly on the reference triangulation at points of the cut.
+    """
+    import matplotlib.tri as mtri
+
     plt = _pyplot()
+    tri = mtri.Triangulation(mesh.X[:, 0], mesh.X[:, 1], mesh.faces)
+    sim = mtri.LinearTriInterpolator(tri, x_sim[:, 2])
+    ana = mtri.LinearTriInterpolator(tri, x_an[:, 2])
     c, s = np.cos(axis), np.sin(axis)
-    along = mesh.X[:, 0] * c + mesh.X[:, 1] * s
-    across = -mesh.X[:, 0] * s + mesh.X[:, 1] * c
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.2))
-    cuts = ((along, across, 0.0, "x~ = 0"), (along, across, 0.25, "x~ = 0.25"),
-            (across, along, 0.0, "y~ = 0"), (across, along, 0.25, "y~ = 0.25"))
-    for ax, (coord, other, val, name) in zip(axes, cuts):
-        sel = np.abs(coord - val) < 0.6 * h
-        o = np.argsort(other[sel])
-        ax.plot(other[sel][o], x_sim[sel, 2][o], "o", ms=3, label="simulation")
-        ax.plot(other[sel][o], x_an[sel, 2][o], "-", color="C3", label="analytic")
-        ax.set(title=name, xlabel="reference coordinate", ylabel="z")
+    for ax, (along_cut, val, name) in zip(axes, ((True, 0.0, "x~ = 0"), (True, 0.25, "x~ = 0.25"),
+                                                 (False, 0.0, "y~ = 0"), (False, 0.25, "y~ = 0.25"))):
+        t = np.linspace(-1.0, 1.0, 201) * np.sqrt(1.0 - val**2) * 0.999
+        u, v = (np.full_like(t, val), t) if along_cut else (t, np.full_like(t, val))  # (along, across)
+        px, py = u * c - v * s, u * s + v * c
+        z_sim, z_ana = sim(px, py), ana(px, py)
+        ax.plot(t, z_sim, "-", lw=2, label="simulation")
+        ax.plot(t, z_ana, "--", color="C3", label="analytic")
+        if not along_cut:  # nearly constant along the axis: show it on a 0.1-wide height window
+            mid = 0.5 * (float(np.nanmean(z_sim)) + float(np.nanmean(z_ana)))
+            ax.set_ylim(mid - 0.05, mid + 0.05)
+        ax.set(title=name, xlabel="y~ (across)" if along_cut else "x~ (along the axis)", ylabel="z")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
@@ -718,19 +723,25 @@ def plot_cross_sections(path, mesh, x_sim, x_an, axis, h):
 
 
 def plot_energy(path, curves):
+    """Total, stretching and bending energy vs I: log-log over the whole range, linear near the bifurcations."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.2))
+    zoom = 3.0 * max((r.bifurcation.intensity for r in curves.values() if r.bifurcation), default=0.05)
     for (name, res), color in zip(curves.items(), ("C0", "C1", "C2", "C3")):
         I = res.intensities
-        for ax, key, title in zip(axes, ("energy", "stretching", "bending"), ("total", "stretching", "bending")):
+        for col, (key, title) in enumerate((("energy", "total"), ("stretching", "stretching"), ("bending", "bending"))):
             y = res.series(key)
-            ax.plot(I, y, ".-", color=color, label=name, ms=3)
-            for b in res.instabilities[:1]:
-                ax.plot(b.intensity, np.interp(b.intensity, I, y), "o", mfc="none", ms=9, color=color)
-            ax.set(title=f"{title} energy", xlabel="I", ylabel="E / (E r^3)", xscale="log", yscale="log")
-    for ax in axes:
+            for row, scale in enumerate(("log", "linear")):
+                ax = axes[row, col]
+                sel = slice(None) if row == 0 else I <= zoom
+                ax.plot(I[sel], y[sel], ".-", color=color, label=name, ms=3)
+                for b in res.instabilities[:1]:
+                    ax.plot(b.intensity, np.interp(b.intensity, I, y), "o", mfc="none", ms=9, color=color)
+                ax.set(title=f"{title} energy" + (f" (I <= {zoom:.2g})" if row else ""), xlabel="I",
+                       ylabel="E / (E r^3)", xscale=scale, yscale=scale)
+    for ax in axes.ravel():
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

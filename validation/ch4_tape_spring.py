@@ -59,6 +59,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import ddg_shell as ds
+from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.post.report import Check, Column, checks_table, markdown_table, write_table
 from ddg_shell.references import tape_spring as wuest
 from ddg_shell.solvers.linear import LinearSolver, get_linear_solver
@@ -107,14 +108,8 @@ SNAPSHOT_ANGLES = (0.5, 45.0, 90.0)  # Fig. 4.3 (a), (d), (e); (b), (c) are the 
 
 # ----------------------------------------------------------------------------- reference data
 def targets_path() -> Path:
-    """Location of ``thesis_targets.json`` ($DDG_SHELL_TARGETS, else shared/reference/ above this file)."""
-    if os.environ.get("DDG_SHELL_TARGETS"):
-        return Path(os.environ["DDG_SHELL_TARGETS"])
-    for folder in Path(__file__).resolve().parents:
-        candidate = folder / "shared" / "reference" / "thesis_targets.json"
-        if candidate.exists():
-            return candidate
-    raise FileNotFoundError("thesis_targets.json not found (set DDG_SHELL_TARGETS)")
+    """Location of ``thesis_targets.json`` (``ddg_shell.references.targets``)."""
+    return thesis_targets_path()
 
 
 def load_targets() -> tuple[dict, dict]:

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 import ddg_shell as ds
+from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell import paths
 from ddg_shell.paths import figures
 from ddg_shell.paths.cap_eversion import CapEversion, cap_eversion, cyclic_projector
@@ -78,14 +79,8 @@ DEPTHS_DEG = (30.0, 45.0, 50.0, 60.0)
 
 # ----------------------------------------------------------------------------- reference data
 def targets_path() -> Path:
-    """``thesis_targets.json``: ``$DDG_SHELL_TARGETS``, else ``shared/reference/`` in a folder above this file."""
-    if os.environ.get("DDG_SHELL_TARGETS"):
-        return Path(os.environ["DDG_SHELL_TARGETS"])
-    for folder in Path(__file__).resolve().parents:
-        candidate = folder / "shared" / "reference" / "thesis_targets.json"
-        if candidate.exists():
-            return candidate
-    raise FileNotFoundError("thesis_targets.json not found (set DDG_SHELL_TARGETS)")
+    """Location of ``thesis_targets.json`` (``ddg_shell.references.targets``)."""
+    return thesis_targets_path()
 
 
 def load_targets() -> dict:
