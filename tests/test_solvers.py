@@ -146,3 +146,13 @@ def test_reduced_problem_and_lowest_eigenvalues(cap_mesh):
     lowest = ds.solvers.lowest_eigenvalues(K, 4)
     np.testing.assert_allclose(lowest, np.linalg.eigvalsh(K.toarray())[:4], rtol=1e-8)
     assert lowest[0] > 0  # clamped cap at rest is stable
+
+
+def test_lowest_eigenvalues_include_strongly_negative_ones():
+    """Above the dense limit (n > 1500) the bottom of the spectrum is found, not the part nearest zero."""
+    n = 1600
+    spectrum = np.concatenate([[-5.0, -0.5], 1e-3 * np.arange(1, n - 1)])
+    rotation, _ = np.linalg.qr(np.random.default_rng(3).standard_normal((n, n)))
+    K = sp.csr_matrix(rotation @ np.diag(spectrum) @ rotation.T)
+    lowest = ds.solvers.lowest_eigenvalues(K, 3)
+    np.testing.assert_allclose(lowest, [-5.0, -0.5, 1e-3], rtol=1e-6)

@@ -65,9 +65,11 @@ class ReducedProblem:
 def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False):
     """The ``k`` algebraically smallest eigenvalues of the symmetric matrix ``K`` (ascending).
 
-    Shift-invert Lanczos about a small negative shift (``-1e-6`` of the mean
-    |diagonal|) so that eigenvalues near zero, of either sign, converge fast;
-    dense ``eigh`` for small matrices (n <= 1500).
+    Shift-invert Lanczos about a shift below the whole spectrum: the bottom
+    eigenvalue is first estimated by plain Lanczos (``which="SA"``), then the
+    shift is placed under it (by ``1e-6`` of the mean |diagonal|, at most at
+    zero), so the eigenvalues nearest the shift are the algebraically smallest,
+    strongly negative ones included; dense ``eigh`` for small matrices (n <= 1500).
     """
     K = sp.csr_matrix(K)
     n = K.shape[0]
@@ -75,7 +77,9 @@ def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False)
     if n <= 1500:
         w, v = np.linalg.eigh(K.toarray())
         return (w[:k], v[:, :k]) if return_vectors else w[:k]
-    sigma = -1e-6 * float(np.abs(K.diagonal()).mean())
+    margin = 1e-6 * float(np.abs(K.diagonal()).mean())
+    bottom = float(spla.eigsh(K, k=1, which="SA", tol=1e-3, return_eigenvectors=False)[0])
+    sigma = min(bottom, 0.0) - margin - 1e-3 * abs(min(bottom, 0.0))
     w, v = spla.eigsh(K, k=k, sigma=sigma, which="LM")
     order = np.argsort(w)
     return (w[order], v[:, order]) if return_vectors else w[order]
