@@ -80,7 +80,7 @@ def test_wuest_curve_is_non_monotonic():
 @pytest.mark.parametrize("sec, published, rel", [(SEFFEN, 28.3, 0.02), (CANALES, 28.0, 0.02)])
 def test_maxwell_moment_against_published(sec, published, rel):
     """Seffen & Pellegrino Fig. 16: 28.3 N mm; the thesis' Canales geometry: 28.0 N mm."""
-    mx = ts.maxwell_moment(sec)
+    mx = ts.maxwell_moment(sec, n=2001)  # converged to ~1e-6 (see the next test)
     assert mx.M_star == pytest.approx(published, rel=rel)
     k1, k2, k3 = mx.kappa
     assert 0 < k1 < mx.peak[0] < k2 < mx.trough[0] < k3

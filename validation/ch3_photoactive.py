@@ -158,8 +158,12 @@ def flat_normal_section(out, lv, targets, timer):
         f"{res.time:.0f} s.",
         f"**Bifurcation** ({bif.how}): I_c = **{bif.intensity:.4f}**, bracket [{bif.bracket[0]:.5f}, "
         f"{bif.bracket[1]:.5f}] (width {bif.resolution:.5f} <= {RESOLUTION}); lowest eigenvalues at the "
-        f"bracket ends {bif.eigenvalues[0]:.2e} / {bif.eigenvalues[1]:.2e}.  The branch was switched along the "
-        "critical mode (both signs tried, lower energy kept; no random perturbation).",
+        f"bracket ends {bif.eigenvalues[0]:.2e} / {bif.eigenvalues[1]:.2e} (at I = 0: "
+        f"{res.states[0].lambda_min:.2e}); the Hessian's extrapolated zero is I = {bif.extrapolated:.4f}.  "
+        + ("The branch was switched along the critical mode (both signs tried, lower energy kept; no random "
+           "perturbation)." if bif.how.startswith("eigenvalue") else
+           "Newton left the bowl branch by itself (the mesh's slight asymmetry makes the pitchfork imperfect); "
+           "the opposite sign of the softest mode was solved too and kept as the alternate branch."),
         f"Spec: edges curl at I = {spec['I_edges_curl']}, cylinder at I = {spec['I_cylinder']} (Table 3.1 "
         f"lists I_c = {targets['critical_intensity_table_3_1']['flat'][0]}).",
         "", table, "", "![shapes](flat_shapes.png)", "",

@@ -433,13 +433,18 @@ def keep_opposite(theta: np.ndarray, M: np.ndarray) -> list[int]:
 
 
 def keep_equal(theta: np.ndarray, M: np.ndarray) -> list[int]:
-    """States around the first discrete drop (Fig. 4.8) and at the peak."""
-    i_peak = int(np.argmax(M))
-    d = np.nonzero(np.diff(M) < -DROP_FRACTION * M[i_peak])[0]
-    picks = {i_peak}
-    if d.size:
-        picks |= {int(d[0]), int(d[0]) + 1}
-    return sorted(picks)
+    """Every state (an equal-sense branch has at most a few hundred steps; Fig. 4.8 picks from them)."""
+    return list(range(len(theta)))
+
+
+def event_pair(branch: Branch) -> tuple[int, int]:
+    """(before, after) stored step indices of the equal-sense event (Fig. 4.8): the first discrete drop,
+    else the peak, and the first stored state at least 1 deg later (the spec's pairs span 1 deg)."""
+    d = drops(branch)
+    k = int(d[0]) if d.size else int(np.argmax(branch.M))
+    later = [i for i in sorted(branch.states) if i > k and branch.theta[i] >= branch.theta[k] + 1.0 - 1e-9]
+    after = later[0] if later else min([i for i in branch.states if i > k], default=k)
+    return k, after
 
 
 # ----------------------------------------------------------------------------- stability of the pre-buckling branch
@@ -454,6 +459,8 @@ def stability_scan(tape: Tape, angles) -> list[dict]:
     the section) and ``x_max`` (reference x of the largest mode amplitude).
     A zero crossing of ``eig`` is a bifurcation (or limit) point of the branch.
     """
+    from scipy.sparse.linalg import ArpackNoConvergence
+
     from ddg_shell.solvers.reduced import ReducedProblem, lowest_eigenvalues
 
     rows, x, solver = [], tape.mesh.X, make_solver()
@@ -463,7 +470,10 @@ def stability_scan(tape: Tape, angles) -> list[dict]:
         res = ds.solve(tape.shell, tape.constraints, x_init=x, linear_solver=solver, max_iter=MAX_NEWTON)
         x = res.x
         problem = ReducedProblem(tape.shell, tape.constraints)
-        w, v = lowest_eigenvalues(problem.hessian(problem.unknowns(x)), 1, return_vectors=True)
+        try:
+            w, v = lowest_eigenvalues(problem.hessian(problem.unknowns(x)), 3, return_vectors=True)
+        except ArpackNoConvergence:  # eigenvalues cluster at the shift: past the point of interest
+            break
         mode = (problem.cmap.P @ v[:, 0]).reshape(-1, 3)
         i_max = int(np.argmax(np.linalg.norm(mode, axis=1)))
         section = np.abs(chart[:, 0] - chart[i_max, 0]) <= tape.h
@@ -778,19 +788,20 @@ def plot_combined(path, opp: Branch, eq: Branch, tape_opp: Tape, tape_eq: Tape):
     sel = eq.theta <= 15
     ax.plot(-eq.theta[sel], -eq.M[sel], "r.-", ms=3, lw=1, label=f"equal sense ({eq.n_vertices} vertices)")
     i, j = snap_states(opp)
-    ax.annotate("snap-through", (opp.theta[i], opp.M[i]), (opp.theta[i] + 2, opp.M[i]),
+    ax.annotate("snap-through", (opp.theta[i], opp.M[i]), (40, -20), textcoords="offset points",
                 arrowprops=dict(arrowstyle="->"), fontsize=8)
-    d = drops(eq)
-    k = int(d[0]) if d.size else int(np.argmax(eq.M))
-    ax.annotate("flexural-torsional event", (-eq.theta[k], -eq.M[k]), (-eq.theta[k] - 9, -eq.M[k] - 40),
-                arrowprops=dict(arrowstyle="->"), fontsize=8)
+    k, k_after = event_pair(eq)
+    ax.annotate("flexural-torsional event", (-eq.theta[k], -eq.M[k]), (-40, -40), textcoords="offset points",
+                ha="right", arrowprops=dict(arrowstyle="->"), fontsize=8)
     ax.axhline(0, color="k", lw=0.5)
     ax.axvline(0, color="k", lw=0.5)
     ax.set(xlabel="signed θ per end [deg]", ylabel="signed M_y [N mm]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    pairs = [("equal: before", tape_eq, eq.states.get(k)), ("equal: after", tape_eq, eq.states.get(k + 1)),
-             ("opposite: before", tape_opp, opp.states.get(i)), ("opposite: after", tape_opp, opp.states.get(j))]
+    pairs = [(f"equal: θ = {eq.theta[k]:.2f}°", tape_eq, eq.states.get(k)),
+             (f"equal: θ = {eq.theta[k_after]:.2f}°", tape_eq, eq.states.get(k_after)),
+             (f"opposite: θ = {opp.theta[i]:.1f}°", tape_opp, opp.states.get(i)),
+             (f"opposite: θ = {opp.theta[j]:.1f}°", tape_opp, opp.states.get(j))]
     for n, (label, tape, x) in enumerate(pairs):
         if x is None:
             continue
@@ -931,6 +942,8 @@ def mesh_row(r: dict, lv: Level, setup: dict) -> dict:
                steps=len(load.theta) + (len(unload.theta) if unload else 0),
                subdivisions=load.failed_solves + (unload.failed_solves if unload else 0),
                max_its=int(load.data["iterations"].max()),
+               saddles=int(np.sum(load.data["negative_pivots"] > 0)
+                           + (np.sum(unload.data["negative_pivots"] > 0) if unload else 0)),
                t_load=load.time, t_unload=unload.time if unload else None,
                completed=load.completed and (unload is None or unload.completed) and (unload is not None or not lv.unload),
                energy_check=energy_consistency(load),
@@ -950,6 +963,7 @@ MESH_COLUMNS = [Column("h", "h [mm]", "g"), Column("vertices", "vertices", "d"),
                 Column("asym_plateau", "max abs(M_L−M_R), plateau [N mm]", ".2f"),
                 Column("shear", "max abs(F_z) [N]", ".3f"), Column("steps", "steps", "d"),
                 Column("subdivisions", "subdivided steps", "d"), Column("max_its", "max Newton its", "d"),
+                Column("saddles", "converged saddles", "d"),
                 Column("energy_check", "max abs(2∫M dθ − ΔE)/ΔE", ".1e"), Column("t_load", "load [s]", ".0f"),
                 Column("t_unload", "unload [s]", ".0f")]
 
@@ -999,17 +1013,19 @@ def opposite_section(results, lv, setup, ch4, refs, out) -> tuple[str, list[Chec
         + (" and back." if lv.unload else " (loading only at this level)."), "",
         table, "",
         "M is the mean of the two end moments (the work conjugate of θ; the column 'max abs(2∫M dθ − ΔE)/ΔE' "
-        "checks it against the energy on smooth steps). The ends differ by F_z × chord where the tape carries "
+        "checks it against the energy on smooth steps; 'converged saddles' counts converged states whose reduced "
+        "Hessian has negative pivots). The ends differ by F_z × chord where the tape carries "
         "a vertical shear force F_z; a fold that forms slightly off-centre or asymmetric needs one.", "",
         "![moment-rotation](fig_4_2_moment_rotation.png)", "",
         "![states](fig_4_3_states.png)", "",
         "![mesh convergence](fig_4_6_mesh_convergence.png)", "",
         "### Fold geometry at the last loading state (Figs. 4.4-4.5)", "",
-        fold_table(fold, tape, post, ch4), "",
+        fold_table(fold, tape, post, ch4, float(load.theta[-1])), "",
         "Curvatures are the normal curvatures of the discrete second fundamental form along the chart "
         "directions x and s (sign as in the spec: rest κ_t = −1/R); 'theory' is 1/R for κ_l, 0 for κ_t at the "
-        "centre and Wuest's u''(s) at the measured fold κ_l for the edges (its edge boundary layer, "
-        "width ≈ (Rt)^½/(3(1−ν²))^¼ ≈ 0.55 mm, is narrower than the elements). κ_l(x) is the median over faces "
+        "centre, Wuest's u''(s) at the measured fold κ_l for the edges (its edge boundary layer, of width "
+        f"(Rt)^½/(3(1−ν²))^¼ = {boundary_layer(tape):.2f} mm, is narrower than the elements) and, for the "
+        "half-width, the arc θR that turns the section by 2θ at κ_l = 1/R. κ_l(x) is the median over faces "
         "straddling the reference centreline s = 0 in 1-mm bins of reference x, κ_t(s) the median over faces "
         "straddling the fold centre in bins of max(αR/40, h/2). The fold band is where κ_l > "
         f"{FOLD_LEVEL}/R.", "",
@@ -1017,12 +1033,20 @@ def opposite_section(results, lv, setup, ch4, refs, out) -> tuple[str, list[Chec
     return text, checks, summary
 
 
-def fold_table(fold: FoldGeometry, tape: Tape, post, ch4) -> str:
+def boundary_layer(tape: Tape) -> float:
+    """Width ``1/lam`` (mm) of Wuest's free-edge boundary layer in a fold (``kappa_l = 1/R``)."""
+    nu, t = tape.setup["nu"], tape.setup["t"]
+    return math.sqrt(tape.R * t) / (3.0 * (1.0 - nu**2)) ** 0.25
+
+
+def fold_table(fold: FoldGeometry, tape: Tape, post, ch4, theta: float) -> str:
+    """Fold geometry at the last loading angle ``theta`` (deg), against the thesis and theory."""
     opp = ch4["opposite_sense"]
     R = tape.R
     rows = [dict(q="κ_l in the fold (median of bins) [1/mm]", ours=fold.kappa_l_fold, thesis=opp["fold_kappa_l_per_mm"],
                  ref=1 / R),
-            dict(q="fold half-width / R", ours=fold.half_width_R, thesis=opp["fold_band_abs_x_over_R"], ref=None),
+            dict(q="fold half-width / R", ours=fold.half_width_R, thesis=opp["fold_band_abs_x_over_R"],
+                 ref=math.radians(theta)),
             dict(q="κ_t at the fold centre, abs(s/(αR)) < 0.2 [1/mm]", ours=fold.kappa_t_centre,
                  thesis=opp["kappa_t_center_per_mm"], ref=0.0),
             dict(q="κ_t at the edges (outermost bins) [1/mm]", ours=fold.kappa_t_edge,
@@ -1093,6 +1117,10 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
             dict(q="moment at 24° [N mm]", ours=at24, thesis=target["moment_at_24deg_Nmm"]),
             dict(q="end of tracking θ [deg]", ours=end_theta, thesis=24.0),
             dict(q="steps / failed (halved) steps", ours=f"{len(eq.theta)} / {eq.failed_solves}", thesis=None),
+            dict(q="converged states that are saddles (negative pivots > 0), first at θ [deg]",
+                 ours=f"{int(np.sum(eq.data['negative_pivots'] > 0))}"
+                 + (f", {eq.theta[np.argmax(eq.data['negative_pivots'] > 0)]:.3f}"
+                    if np.any(eq.data['negative_pivots'] > 0) else ""), thesis=None),
             dict(q="smallest / largest step [deg]", ours=f"{small.min():.4f} / {small.max():.3f}" if small.size else "—",
                  thesis=None),
             dict(q="max abs(M_L − M_R) [N mm]", ours=float(np.abs(eq.data['M_left'] - eq.data['M_right']).max()),
@@ -1108,8 +1136,9 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
     plot_equal(out / "fig_4_7_equal_sense.png", eq, scan)
     if opp_summary is not None:
         plot_combined(out / "fig_4_8_combined.png", opp_summary["load"], eq, opp_summary["tape"], tape)
-    for i, x in eq.states.items():
-        write_state_vtu(out / f"equal_state_theta{eq.theta[i]:.3f}.vtu", tape, x)
+    for i in sorted(set(event_pair(eq)) | {i_peak}):
+        if i in eq.states:
+            write_state_vtu(out / f"equal_state_theta{eq.theta[i]:.3f}.vtu", tape, eq.states[i])
     checks = [
         Check("equal: one discrete drop between 2 and 5°", "exactly one drop, at 2-5°",
               f"{d.size} drop(s)" + (f", first at {eq.theta[first]:.2f}°" if first is not None else ""),
