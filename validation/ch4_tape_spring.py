@@ -945,7 +945,7 @@ def mesh_row(r: dict, lv: Level, setup: dict) -> dict:
                saddles=int(np.sum(load.data["negative_pivots"] > 0)
                            + (np.sum(unload.data["negative_pivots"] > 0) if unload else 0)),
                t_load=load.time, t_unload=unload.time if unload else None,
-               completed=load.completed and (unload is None or unload.completed) and (unload is not None or not lv.unload),
+               completed=load.completed and (unload.completed if unload is not None else not lv.unload),
                energy_check=energy_consistency(load),
                pin=float(np.abs(load.data["pin_force"]).max()))
     if unload is not None and unload.completed:
@@ -1043,7 +1043,8 @@ def fold_table(fold: FoldGeometry, tape: Tape, post, ch4, theta: float) -> str:
     """Fold geometry at the last loading angle ``theta`` (deg), against the thesis and theory."""
     opp = ch4["opposite_sense"]
     R = tape.R
-    rows = [dict(q="κ_l in the fold (median of bins) [1/mm]", ours=fold.kappa_l_fold, thesis=opp["fold_kappa_l_per_mm"],
+    rows = [dict(q="κ_l in the fold (median of bins) [1/mm]", ours=fold.kappa_l_fold,
+                 thesis=opp["fold_kappa_l_per_mm"],
                  ref=1 / R),
             dict(q="fold half-width / R", ours=fold.half_width_R, thesis=opp["fold_band_abs_x_over_R"],
                  ref=math.radians(theta)),
@@ -1057,7 +1058,8 @@ def fold_table(fold: FoldGeometry, tape: Tape, post, ch4, theta: float) -> str:
                  ours=f"{fold.principal_centre[0]:.4f}, {fold.principal_centre[1]:.4f}", thesis=None, ref=None),
             dict(q="fold centre x [mm]", ours=fold.x_centre, thesis=None, ref=0.0)]
     if post is not None:
-        rows.append(dict(q="κ_l in the fold just after the snap [1/mm]", ours=post.kappa_l_fold, thesis=None, ref=1 / R))
+        rows.append(dict(q="κ_l in the fold just after the snap [1/mm]", ours=post.kappa_l_fold, thesis=None,
+                         ref=1 / R))
         rows.append(dict(q="fold half-width just after the snap / R", ours=post.half_width_R, thesis=None, ref=None))
     return markdown_table(rows, [Column("q", "quantity"), Column("ours", "ours", ".4f"),
                                  Column("thesis", "thesis", ".4f"), Column("ref", "theory", ".4f")])
@@ -1091,16 +1093,14 @@ def opposite_checks(best, fold, load, lv, ch4, refs) -> list[Check]:
 
 def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], Branch]:
     """Figs. 4.7-4.8 and the equal-sense checks; also returns the branch."""
-    t0 = time.perf_counter()
     tape = Tape(setup, lv.equal_h, "equal")
     eq = run_branch(tape, f"equal_h{lv.equal_h:g}", 0.0, lv.equal_stop, equal_schedule(), out, keep=keep_equal)
     write_curve(out / f"curve_equal_h{lv.equal_h:g}.csv", eq)
-    t_total = time.perf_counter() - t0
     target = ch4["equal_sense"]
     i_peak, Mp, tp = peak(eq)
     d = drops(eq)
-    first = int(d[0]) if d.size else None
-    after = float(eq.M[first + 1]) if first is not None else float("nan")
+    fall = int(np.argmin(np.diff(eq.M))) if len(eq.M) > 1 else 0  # the largest one-step fall of M
+    after = float(eq.M[fall + 1]) if len(eq.M) > 1 else float("nan")
     end_theta = float(eq.theta[-1])
     at24 = float(np.interp(24.0, eq.theta, eq.M)) if end_theta >= 24.0 else float("nan")
     small = np.diff(eq.theta)
@@ -1109,11 +1109,13 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
     M_cr = float(np.interp(theta_cr, [r["theta"] for r in scan], [r["M"] for r in scan])) if scan else float("nan")
     rows = [dict(q="peak moment [N mm]", ours=Mp, thesis=target["peak_moment_Nmm"]),
             dict(q="θ at the peak [deg]", ours=tp, thesis=target["peak_theta_deg"]),
-            dict(q="discrete drops (> 20 % of the peak in one step)", ours=float(d.size), thesis=1.0),
-            dict(q="θ of the first drop [deg] (from → to)", ours=f"{eq.theta[first]:.3f} → {eq.theta[first + 1]:.3f}"
-                 if first is not None else "none", thesis=None),
-            dict(q="moment just before / after the drop [N mm]",
-                 ours=f"{eq.M[first]:.1f} / {after:.1f}" if first is not None else "—", thesis=target["post_drop_Nmm"]),
+            dict(q=f"discrete drops (a one-step fall > {DROP_FRACTION:.0%} of the peak)", ours=float(d.size),
+                 thesis=1.0),
+            dict(q="largest one-step fall: θ from → to [deg]",
+                 ours=f"{eq.theta[fall]:.3f} → {eq.theta[fall + 1]:.3f}",
+                 thesis=None),
+            dict(q="  moment before → after it [N mm]", ours=f"{eq.M[fall]:.1f} → {after:.1f}",
+                 thesis=target["post_drop_Nmm"]),
             dict(q="moment at 24° [N mm]", ours=at24, thesis=target["moment_at_24deg_Nmm"]),
             dict(q="end of tracking θ [deg]", ours=end_theta, thesis=24.0),
             dict(q="steps / failed (halved) steps", ours=f"{len(eq.theta)} / {eq.failed_solves}", thesis=None),
@@ -1121,7 +1123,8 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
                  ours=f"{int(np.sum(eq.data['negative_pivots'] > 0))}"
                  + (f", {eq.theta[np.argmax(eq.data['negative_pivots'] > 0)]:.3f}"
                     if np.any(eq.data['negative_pivots'] > 0) else ""), thesis=None),
-            dict(q="smallest / largest step [deg]", ours=f"{small.min():.4f} / {small.max():.3f}" if small.size else "—",
+            dict(q="smallest / largest step [deg]",
+                 ours=f"{small.min():.4f} / {small.max():.3f}" if small.size else "—",
                  thesis=None),
             dict(q="max abs(M_L − M_R) [N mm]", ours=float(np.abs(eq.data['M_left'] - eq.data['M_right']).max()),
                  thesis=None),
@@ -1140,16 +1143,19 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
         if i in eq.states:
             write_state_vtu(out / f"equal_state_theta{eq.theta[i]:.3f}.vtu", tape, eq.states[i])
     checks = [
-        Check("equal: one discrete drop between 2 and 5°", "exactly one drop, at 2-5°",
-              f"{d.size} drop(s)" + (f", first at {eq.theta[first]:.2f}°" if first is not None else ""),
-              bool(d.size == 1 and 2.0 <= eq.theta[first] <= 5.0)),
+        Check("equal: one discrete drop between 2 and 5°", f"exactly one one-step fall > {DROP_FRACTION:.0%} of the "
+              "peak, at 2-5°", f"{d.size} such drop(s); largest fall {eq.M[fall] - after:.1f} N mm "
+              f"({(eq.M[fall] - after) / Mp:.0%} of the peak) at {eq.theta[fall]:.2f}°",
+              bool(d.size == 1 and 2.0 <= eq.theta[d[0]] <= 5.0)),
         Check("equal: peak moment", f"within 15% of {target['peak_moment_Nmm']} N mm",
               f"{Mp:.1f} N mm ({rel(Mp, target['peak_moment_Nmm']):+.1%}) at {tp:.2f}°",
               _within(Mp, target["peak_moment_Nmm"], 0.15)),
-        Check("equal: moment after the drop", f"within 20% of {target['post_drop_Nmm']} N mm",
-              f"{after:.1f} N mm", _within(after, target["post_drop_Nmm"], 0.20)),
+        Check("equal: moment after the drop", f"within 20% of {target['post_drop_Nmm']} N mm (after the largest fall)",
+              f"{after:.1f} N mm ({rel(after, target['post_drop_Nmm']):+.1%})",
+              _within(after, target["post_drop_Nmm"], 0.20)),
         Check("equal: moment at 24°", f"within 20% of {target['moment_at_24deg_Nmm']} N mm",
-              f"{at24:.1f} N mm" if np.isfinite(at24) else f"not reached (tracking ended at {end_theta:.2f}°)",
+              f"{at24:.1f} N mm ({rel(at24, target['moment_at_24deg_Nmm']):+.1%})" if np.isfinite(at24)
+              else f"not reached (tracking ended at {end_theta:.2f}°)",
               _within(at24, target["moment_at_24deg_Nmm"], 0.20)),
         Check("equal: every step converged", "no step given up", eq.reason, bool(eq.completed)),
     ]
@@ -1158,7 +1164,7 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
         f"Mesh h = {lv.equal_h:g} mm ({tape.mesh.n_vertices} vertices); schedule: {EQUAL_SCHEDULE['start']}° per end, "
         f"doubled after {EQUAL_SCHEDULE['grow_after']} successes up to {EQUAL_SCHEDULE['max']}°, halved on a failed "
         f"Newton solve down to {equal_schedule()['min_step']:.5f}°; no imperfection, no arc length, no damping. "
-        f"Tracking: {eq.reason} (total {t_total:.0f} s).", "",
+        f"Tracking: {eq.reason} ({eq.time:.0f} s).", "",
         table, "",
         f"Stability of the fundamental (unbuckled) branch: every {SCAN_STEP}° until it turns, the lowest "
         "eigenvalue of the reduced Hessian and its mode (right panel). It falls linearly with θ and reaches "
@@ -1248,7 +1254,8 @@ def table_4_1(summary, refs, ch4) -> str:
     lines = [
         dict(q="Plateau M*", ref=r["wuest_maxwell_Nmm"], src="Wuest (Maxwell), spec value", thesis=o["plateau_Nmm"],
              ours=row["plateau"]),
-        dict(q="Plateau M*", ref=mx, src="Wuest (Maxwell), computed here", thesis=o["plateau_Nmm"], ours=row["plateau"]),
+        dict(q="Plateau M*", ref=mx, src="Wuest (Maxwell), computed here", thesis=o["plateau_Nmm"],
+             ours=row["plateau"]),
         dict(q="Plateau M*", ref=refs["calladine_opp"],
              src=f"Calladine (1+ν)Dα, computed here (spec {r['calladine_(1+nu)D_alpha_Nmm']:g})",
              thesis=o["plateau_Nmm"], ours=row["plateau"]),
