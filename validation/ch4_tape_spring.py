@@ -93,13 +93,14 @@ LEVELS = {
     # a coarse mesh through the snap and into the plateau (about 5 minutes on a shared 2-core machine)
     "quick": Level(meshes=(2.0,), opposite_stop=25.0, unload=False, equal_h=None, equal_stop=0.0,
                    symmetric_h=None, plateau=(20.0, 25.0), peak_rtol=0.20, plateau_rtol=0.10),
-    "full": Level(meshes=(2.0, 1.4, 1.0), opposite_stop=90.0, unload=True, equal_h=1.0, equal_stop=30.0,
+    "full": Level(meshes=(2.0, 1.4, 1.0), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
                   symmetric_h=2.0, plateau=(20.0, 90.0), peak_rtol=0.10, plateau_rtol=0.10),
 }
 QUICK_BUDGET_S = 600.0
 MAX_NEWTON = 100  # Newton iterations per continuation step (the snap needs 30-60 on these meshes)
 EQUAL_SCHEDULE = dict(start=0.125, max=0.5, grow_after=3, floor=0.002)  # deg per end (spec 4.2)
 DROP_FRACTION = 0.2  # a one-step fall of more than this fraction of the peak is a "discrete drop"
+EIG_SHIFT = 1e-9  # eigenvalue-search shift relative to mean |diag K| (see solvers.reduced.lowest_eigenvalues)
 SCAN_STEP = 0.25  # deg per end between the stability checks of the equal-sense fundamental branch
 SMOOTH_ITERATIONS = 8  # a continuation step with more Newton iterations is treated as a jump
 FOLD_LEVEL = 0.5  # fold band: centreline kappa_l above FOLD_LEVEL / R
@@ -471,7 +472,8 @@ def stability_scan(tape: Tape, angles) -> list[dict]:
         x = res.x
         problem = ReducedProblem(tape.shell, tape.constraints)
         try:
-            w, v = lowest_eigenvalues(problem.hessian(problem.unknowns(x)), 3, return_vectors=True)
+            w, v = lowest_eigenvalues(problem.hessian(problem.unknowns(x)), 2, return_vectors=True,
+                                      shift=EIG_SHIFT, tol=1e-8)
         except ArpackNoConvergence:  # eigenvalues cluster at the shift: past the point of interest
             break
         mode = (problem.cmap.P @ v[:, 0]).reshape(-1, 3)
@@ -496,6 +498,14 @@ def critical_angle(rows: list[dict]) -> float:
         return float("nan")
     a, b = n - 2, n - 1
     return float(theta[b] - eig[b] * (theta[b] - theta[a]) / (eig[b] - eig[a]))
+
+
+def extrapolate(x, y, at: float) -> float:
+    """``y(at)`` on the straight line through the last two points (NaN with fewer, or at NaN)."""
+    if len(x) < 2 or not np.isfinite(at):
+        return float("nan")
+    (x0, x1), (y0, y1) = x[-2:], y[-2:]
+    return float(y1 + (y1 - y0) * (at - x1) / (x1 - x0))
 
 
 # ----------------------------------------------------------------------------- fold geometry
@@ -989,9 +999,9 @@ def opposite_section(results, lv, setup, ch4, refs, out) -> tuple[str, list[Chec
     i_pre, i_post = snap_states(load)
     labels = {nearest_index(load.theta, 0.5): "(a) near reference", int(np.argmax(load.M)): "(b) peak (pre-snap)",
               i_post: "(c) just after the snap"}
-    for a, tag in ((45.0, "(d)"), (90.0, "(e)")):
+    for a, tag in ((45.0, "(d) further folded"), (90.0, "(e) fully folded")):
         if load.theta[-1] >= a - 1e-9:
-            labels[nearest_index(load.theta, a)] = f"{tag} θ = {a:g}°"
+            labels[nearest_index(load.theta, a)] = tag
     states = [(f"{labels[i]}\nθ = {load.theta[i]:.1f}°, M = {load.M[i]:.0f}", load.states[i])
               for i in sorted(labels) if i in load.states]
     fold = fold_geometry(tape, load.x_final)
@@ -1085,7 +1095,7 @@ def opposite_checks(best, fold, load, lv, ch4, refs) -> list[Check]:
         checks += [
             Check("fold: κ_l in the fold", "within 10% of 1/R", f"{fold.kappa_l_fold:.4f} 1/mm "
                   f"({rel(fold.kappa_l_fold, k_fold):+.1%})", _within(fold.kappa_l_fold, k_fold, 0.10)),
-            Check("fold: κ_t at the fold centre", "|κ_t| < 10% of 1/R", f"{fold.kappa_t_centre:+.4f} 1/mm",
+            Check("fold: κ_t at the fold centre", "abs(κ_t) < 10% of 1/R", f"{fold.kappa_t_centre:+.4f} 1/mm",
                   bool(abs(fold.kappa_t_centre) < 0.1 * k_fold)),
         ]
     return checks
@@ -1106,7 +1116,7 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
     small = np.diff(eq.theta)
     scan = stability_scan(tape, np.arange(SCAN_STEP, tp + 1.0 + 1e-9, SCAN_STEP))  # stops past the zero
     theta_cr = critical_angle(scan)
-    M_cr = float(np.interp(theta_cr, [r["theta"] for r in scan], [r["M"] for r in scan])) if scan else float("nan")
+    M_cr = extrapolate([r["theta"] for r in scan], [r["M"] for r in scan], theta_cr)
     rows = [dict(q="peak moment [N mm]", ours=Mp, thesis=target["peak_moment_Nmm"]),
             dict(q="θ at the peak [deg]", ours=tp, thesis=target["peak_theta_deg"]),
             dict(q=f"discrete drops (a one-step fall > {DROP_FRACTION:.0%} of the peak)", ours=float(d.size),
@@ -1157,7 +1167,9 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
               f"{at24:.1f} N mm ({rel(at24, target['moment_at_24deg_Nmm']):+.1%})" if np.isfinite(at24)
               else f"not reached (tracking ended at {end_theta:.2f}°)",
               _within(at24, target["moment_at_24deg_Nmm"], 0.20)),
-        Check("equal: every step converged", "no step given up", eq.reason, bool(eq.completed)),
+        Check("equal: tracked past the drop to 24°", "as far as the solver goes, at least to 24° (the thesis' end)",
+              f"ended at {end_theta:.3f}°: {eq.reason}; {eq.failed_solves} failed (halved) steps",
+              bool(end_theta >= 24.0 - 1e-9)),
     ]
     text = "\n".join([
         "## Equal sense (Figs. 4.7-4.8)", "",

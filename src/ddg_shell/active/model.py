@@ -49,9 +49,14 @@ with the exact gradient and Hessian of that composition (the terms through
   and stability (bifurcations) is read from its eigenvalues and inertia;
   there is no outer tolerance for the state to depend on.
 
-``coupling="frozen"`` evaluates the shell with ``b*`` held at a stored state
-(``freeze``); ``staggered.solve_staggered`` iterates it to a fixed point (the
-non-variational alternative, kept for comparison).
+Caveat: physically the photo-induced curvature is a history variable (eq.
+3.2 with its relaxation time); putting its fixed-time value inside the
+energy is the thesis's model, not a consequence of a potential.  The other
+reading, mechanical equilibrium at a ``b*`` that is merely consistent with
+the final normals, is ``coupling="frozen"``: the shell is evaluated with ``b*``
+held at a stored state (``freeze``), and ``staggered.solve_staggered``
+iterates it to a fixed point (kept for comparison; at I = 0.5 the two
+readings differ by a few percent in curvature, see the chapter-3 report).
 """
 
 from __future__ import annotations

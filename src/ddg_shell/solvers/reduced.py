@@ -62,7 +62,8 @@ class ReducedProblem:
         return self.cmap.reduce_matrix(self.forms.evaluate(self.positions(q), 2)[2])
 
 
-def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False):
+def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False, shift: float | None = None,
+                      tol: float = 0.0):
     """The ``k`` algebraically smallest eigenvalues of the symmetric matrix ``K`` (ascending).
 
     Shift-invert Lanczos about a shift below the whole spectrum: the bottom
@@ -70,6 +71,13 @@ def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False)
     shift is placed under it (by ``1e-6`` of the mean |diagonal|, at most at
     zero), so the eigenvalues nearest the shift are the algebraically smallest,
     strongly negative ones included; dense ``eigh`` for small matrices (n <= 1500).
+
+    ``shift`` (relative to the mean |diagonal|) skips the estimate and puts the
+    shift at ``-shift * mean|diag K|``.  Use it for thin shells near a
+    stability limit: the diagonal is set by the membrane stiffness, (L/t)^2
+    times the bending modes of interest, so a shift of 1e-6 of it maps all
+    low modes to about the same 1/|shift| and Lanczos cannot separate them;
+    1e-9 does.  ``tol`` is ARPACK's relative tolerance (0: machine precision).
     """
     K = sp.csr_matrix(K)
     n = K.shape[0]
@@ -77,9 +85,12 @@ def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False)
     if n <= 1500:
         w, v = np.linalg.eigh(K.toarray())
         return (w[:k], v[:, :k]) if return_vectors else w[:k]
-    margin = 1e-6 * float(np.abs(K.diagonal()).mean())
-    bottom = float(spla.eigsh(K, k=1, which="SA", tol=1e-3, return_eigenvectors=False)[0])
-    sigma = min(bottom, 0.0) - margin - 1e-3 * abs(min(bottom, 0.0))
-    w, v = spla.eigsh(K, k=k, sigma=sigma, which="LM")
+    scale = float(np.abs(K.diagonal()).mean())
+    if shift is None:
+        bottom = float(spla.eigsh(K, k=1, which="SA", tol=1e-3, return_eigenvectors=False)[0])
+        sigma = min(bottom, 0.0) - 1e-6 * scale - 1e-3 * abs(min(bottom, 0.0))
+    else:
+        sigma = -shift * scale
+    w, v = spla.eigsh(sp.csc_matrix(K), k=k, sigma=sigma, which="LM", maxiter=2000, tol=tol)
     order = np.argsort(w)
     return (w[order], v[:, order]) if return_vectors else w[order]
