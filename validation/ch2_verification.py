@@ -42,8 +42,9 @@ import ddg_shell as ds
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell import problems as pb
 from ddg_shell.constraints import ConstraintMap
-from ddg_shell.post import (Check, Column, checks_table, convergence_plot, deformed_shape_plot, error_time_plot,
-                            is_monotone, nearest_row, observed_order, profile_plot, trajectory_plot, write_table)
+from ddg_shell.post import (Check, Column, SuiteResult, checks_table, convergence_plot, deformed_shape_plot,
+                            error_time_plot, is_monotone, nearest_row, observed_order, profile_plot, trajectory_plot,
+                            write_state, write_table)
 
 
 @dataclass(frozen=True)
@@ -132,19 +133,23 @@ def progress(name: str, row: dict) -> None:
 
 @dataclass
 class State:
-    """A deformed configuration kept for the VTU file and the picture."""
+    """A deformed configuration (of ``shell``) kept for the VTU file and the picture."""
 
-    mesh: ds.ShellMesh
+    shell: ds.ShellEnergy
     x: np.ndarray
     n_verts: int
     info: dict
 
+    @property
+    def mesh(self) -> ds.ShellMesh:
+        return self.shell.mesh
 
-def keep_states(states: list, mesh, x, info=None) -> None:
+
+def keep_states(states: list, shell, x, info=None) -> None:
     """Keep the state of a level if it may be written (VTU or picture) later; ``info``: the problem's set-up."""
-    if mesh.n_vertices <= VTU_MAX_VERTICES:
+    if shell.mesh.n_vertices <= VTU_MAX_VERTICES:
         plain = {k: v for k, v in (info or {}).items() if np.isscalar(v)}
-        states.append(State(mesh, np.array(x), mesh.n_vertices, plain))
+        states.append(State(shell, np.array(x), shell.mesh.n_vertices, plain))
 
 
 # ----------------------------------------------------------------------------- benchmarks
@@ -177,7 +182,7 @@ def run_patch_test(hs, band_width=None, label="variable band"):
                    W_stretch=W_stretch, W_bend=W_bend, stretch_over_bend=W_stretch / W_bend,
                    W_stretch_beam=continuum_stretch_energy(problem.info))
         rows.append(finish_row(row, W_num / problem.reference, t0))
-        keep_states(states, problem.mesh, x)
+        keep_states(states, problem.shell, x)
         progress(f"patch test ({label})", row)
     return rows, states
 
@@ -193,7 +198,7 @@ def run_cantilever(hs, band_width=None, label="variable band"):
         row.update(w_band=problem.info["w_band"], L_eff=problem.info["L_eff"], w_num=sol["value"],
                    w_ana=problem.reference, **_solver_columns(sol))
         rows.append(finish_row(row, sol["value"] / problem.reference, t0))
-        keep_states(states, problem.mesh, sol["x"], problem.info)
+        keep_states(states, problem.shell, sol["x"], problem.info)
         progress(f"cantilever ({label})", row)
     return rows, states
 
@@ -211,7 +216,7 @@ def run_plate(hs):
                    w_ana=problem.reference, r_free=float(np.linalg.norm(problem.mesh.X[free, :2], axis=1).max()),
                    **_solver_columns(sol))
         rows.append(finish_row(row, sol["value"] / problem.reference, t0))
-        keep_states(states, problem.mesh, sol["x"], problem.info)
+        keep_states(states, problem.shell, sol["x"], problem.info)
         progress("clamped plate", row)
     return rows, states
 
@@ -228,8 +233,11 @@ def run_cylinder(hs, model="octant", keep=True):
         row.update(abs_w=abs(sol["value"]), w_ref=problem.reference, **_solver_columns(sol))
         rows.append(finish_row(row, abs(sol["value"]) / problem.reference, t0))
         if keep and row["n_verts"] <= VTU_MAX_VERTICES:
-            keep_states(states, *(pb.octant_to_full(problem, sol["x"]) if model == "octant"
-                                  else (problem.mesh, sol["x"])))
+            if model == "octant":
+                full, x_full = pb.octant_to_full(problem, sol["x"])
+                keep_states(states, ds.ShellEnergy(full, problem.shell.material), x_full)
+            else:
+                keep_states(states, problem.shell, sol["x"])
         progress(f"pinched cylinder ({model})", row)
     return rows, states
 
@@ -303,8 +311,8 @@ def write_shape(out: Path, name: str, states: list, magnify, label: str, view=(2
         return files
     finest = states[-1]
     u = finest.x - finest.mesh.X
-    ds.mesh.write_vtu(out / f"{name}_deformed.vtu", finest.mesh, finest.x,
-                      point_data={"displacement_magnitude": np.linalg.norm(u, axis=1)})
+    write_state(out / f"{name}_deformed.vtu", finest.shell, finest.x,
+                point_data={"displacement_magnitude": np.linalg.norm(u, axis=1)})
     files["vtu"] = (f"{name}_deformed.vtu", finest.n_verts)
     pic = picture_state(states)
     scale = magnify(pic) if callable(magnify) else magnify
@@ -374,7 +382,8 @@ def error_check(name: str, rows: list, n_vertices: int, limit: float, quantity: 
         return Check(name, criterion, "no mesh of that size at this level", None)
     passed = bool(row["rel_err"] < limit)
     return Check(name, criterion, f"{100 * row['rel_err']:.3f} % at {row['n_verts']:,} vertices", passed,
-                 "" if passed else note)
+                 "" if passed else note, reference=1.0, value=row["ratio"], mesh=f"{row['n_verts']:,} vertices",
+                 seconds=row["time"])
 
 
 def strip_checks(patch: list, cantilever: list) -> list:
@@ -397,7 +406,9 @@ def plate_checks(rows: list, order: float) -> list:
     ratios = [r["ratio"] for r in rows]
     checks = [Check("clamped plate", "w_num/w_ana >= 0.99 at ~24k vertices",
                     "no mesh of that size" if near is None else f"{near['ratio']:.5f} at {near['n_verts']:,} vertices",
-                    None if near is None else bool(near["ratio"] >= 0.99)),
+                    None if near is None else bool(near["ratio"] >= 0.99),
+                    **({} if near is None else dict(reference=1.0, value=near["ratio"],
+                                                    mesh=f"{near['n_verts']:,} vertices", seconds=near["time"]))),
               Check("clamped plate: monotone convergence", "w_num/w_ana increases with every refinement",
                     " -> ".join(f"{r:.4f}" for r in ratios), is_monotone(ratios),
                     "" if is_monotone(ratios) else _monotone_note(rows)),
@@ -468,8 +479,8 @@ def section(title: str, intro: str, tables: list, images: list, checks: list, he
 
 
 # ----------------------------------------------------------------------------- driver
-def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
-    """Run the chapter-2 verification at ``level`` and write ``out_dir/ch2``; True when all checks pass."""
+def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
+    """Run the chapter-2 verification at ``level`` and write ``out_dir/ch2``; truthy when all checks pass."""
     if level not in LEVELS:
         raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
     t_start = time.perf_counter()
@@ -498,9 +509,9 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
     solver_tables = [(name, write_table(rows, SOLVER_COLS, out / f"solver_{slug(name)}"))
                      for name, rows in solver_rows.items()]
     write_report(out, level, elapsed, all_checks, sections, solver_tables)
-    ok = all(c.passed is not False for c in all_checks)
-    print(f"  [ch2] report: {out / 'report.md'} ({elapsed:.0f} s, {'all checks pass' if ok else 'CHECKS FAILED'})")
-    return ok
+    result = SuiteResult("ch2", all_checks, elapsed, out / "report.md")
+    print(f"  [ch2] report: {result.report} ({elapsed:.0f} s, {'all checks pass' if result else 'CHECKS FAILED'})")
+    return result
 
 
 def strip_benchmarks(out: Path, lv: Levels, targets: dict):

@@ -32,7 +32,7 @@ from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.active import analytic, scenes, shape, staggered
 from ddg_shell.active import kappa0 as k0
 from ddg_shell.active.sweep import IntensitySweep, SweepResult
-from ddg_shell.post import Check, Column, checks_table, is_monotone, write_table
+from ddg_shell.post import Check, Column, SuiteResult, checks_table, is_monotone, write_state, write_table
 
 
 @dataclass(frozen=True)
@@ -124,13 +124,11 @@ STATE_COLS = [Column("I", "I", ".4f"), Column("branch", "branch"), Column("kind"
 
 
 def write_vtu(out: Path, name: str, scene: scenes.Scene, x, intensity: float) -> str:
-    """VTU of a state with m.n, the principal curvatures and the height as fields; returns the file name."""
+    """VTU of a state: the standard fields (``post.write_state``), m.n and the height; returns the file name."""
     scene.model.set_light(intensity)
-    k = scene.shell.principal_curvatures(x)
     path = out / "vtu" / f"{name}.vtu"
     path.parent.mkdir(exist_ok=True)
-    ds.mesh.write_vtu(path, scene.mesh, x, point_data={"z": x[:, 2]},
-                      cell_data={"m_dot_n": scene.model.illumination(x), "k1": k[:, 0], "k2": k[:, 1]})
+    write_state(path, scene.shell, x, point_data={"z": x[:, 2]}, cell_data={"m_dot_n": scene.model.illumination(x)})
     return f"vtu/{path.name}"
 
 
@@ -563,8 +561,8 @@ def coupling_section(out, scene, res, timer):
 
 
 # ----------------------------------------------------------------------------- driver
-def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
-    """Run the chapter-3 validation at ``level`` and write ``out_dir/ch3``; True when all checks pass."""
+def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
+    """Run the chapter-3 validation at ``level`` and write ``out_dir/ch3``; truthy when all checks pass."""
     if level not in LEVELS:
         raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
     t_start = time.perf_counter()
@@ -606,9 +604,9 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
 
     elapsed = time.perf_counter() - t_start
     write_report(out, level, lv, elapsed, checks, sections, timer)
-    ok = all(c.passed is not False for c in checks)
-    print(f"  [ch3] report: {out / 'report.md'} ({elapsed:.0f} s, {'all checks pass' if ok else 'CHECKS FAILED'})")
-    return ok
+    result = SuiteResult("ch3", checks, elapsed, out / "report.md")
+    print(f"  [ch3] report: {result.report} ({elapsed:.0f} s, {'all checks pass' if result else 'CHECKS FAILED'})")
+    return result
 
 
 def write_report(out, level, lv, elapsed, checks, sections, timer):

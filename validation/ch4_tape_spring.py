@@ -60,7 +60,8 @@ import scipy.sparse as sp
 
 import ddg_shell as ds
 from ddg_shell.references.targets import thesis_targets_path
-from ddg_shell.post.report import Check, Column, checks_table, markdown_table, write_table
+from ddg_shell.post import write_state
+from ddg_shell.post.report import Check, Column, SuiteResult, checks_table, markdown_table, write_table
 from ddg_shell.references import tape_spring as wuest
 from ddg_shell.solvers.linear import LinearSolver, get_linear_solver
 
@@ -90,7 +91,7 @@ class Level:
 
 
 LEVELS = {
-    # a coarse mesh through the snap and into the plateau (about 5 minutes on a shared 2-core machine)
+    # a coarse mesh through the snap and into the plateau (30 s on an idle core, a few minutes on a loaded one)
     "quick": Level(meshes=(2.0,), opposite_stop=25.0, unload=False, equal_h=None, equal_stop=0.0,
                    symmetric_h=None, plateau=(20.0, 25.0), peak_rtol=0.20, plateau_rtol=0.10),
     "full": Level(meshes=(2.0, 1.4, 1.0), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
@@ -301,7 +302,8 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
     """Continue ``theta`` from ``start`` to ``stop`` (deg per end) and return the branch.
 
     ``schedule``: ``step`` (deg), ``max_step``, ``min_step`` (deg), ``stations``
-    (bool), ``grow_after``.  ``keep(theta, M) -> indices`` chooses the states
+    (bool), ``grow_after``, ``predictor`` (Newton's initial guess, as for
+    ``ds.continuation``: "secant" by default, "previous" for the last converged state).  ``keep(theta, M) -> indices`` chooses the states
     stored for pictures (the last state is kept as ``x_final``).  The converged
     curve is written step by step to ``out/progress_<name>.csv``.  With
     ``DDG_SHELL_RESUME=1`` a finished branch saved as ``out/branch_<name>.npz``
@@ -326,16 +328,21 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
                           rad(schedule["step"]), x_init=x_init, min_step=rad(schedule["min_step"]),
                           max_step=rad(schedule["max_step"]), grow_after=schedule.get("grow_after", 3),
                           stations=schedule["stations"], record=record,
+                          predictor=schedule.get("predictor", "secant"),
                           solve_options=dict(linear_solver=make_solver(), max_iter=MAX_NEWTON))
     data = {k: np.array([s.record[k] for s in run.steps], dtype=float) for k in RECORD_KEYS}
     x_final = run.steps[-1].x if run.steps else (tape.mesh.X if x_init is None else x_init)
-    branch = Branch(name, tape.h, tape.mesh.n_vertices, start, stop, data, run.completed, run.reason,
+    reason = run.reason
+    if not run.completed:  # the continuation counts in radians; say where it stopped in degrees
+        last = data["theta"][-1] if run.steps else start
+        reason = (f"no converged step beyond θ = {last:.4f}° per end: {run.reason} "
+                  f"(continuation parameter in rad)")
+    branch = Branch(name, tape.h, tape.mesh.n_vertices, start, stop, data, run.completed, reason,
                     run.failed_solves, run.time, x_final=x_final)
     if keep is not None and run.steps:
         branch.states = {int(i): run.steps[int(i)].x for i in keep(branch.theta, branch.M)}
     if not run.completed:
-        print(f"  [{name}] STOPPED at theta {branch.theta[-1] if len(branch.theta) else start:.4f} deg: "
-              f"{run.reason}", flush=True)
+        print(f"  [{name}] STOPPED: {reason}", flush=True)
     branch.save(cache)
     return branch
 
@@ -347,11 +354,15 @@ def opposite_schedule(setup: dict) -> dict:
 
 
 def equal_schedule() -> dict:
-    """Spec 4.2 equal-sense schedule; the floor is the last halving of 0.125 deg that is >= ~0.002 deg."""
+    """Spec 4.2 equal-sense schedule; the floor is the last halving of 0.125 deg that is >= ~0.002 deg.
+
+    Newton starts from the prior step's converged configuration (spec 4.2), not from a secant
+    extrapolation, so that each failed step costs one Newton solve.
+    """
     s = EQUAL_SCHEDULE
     halvings = math.floor(math.log2(s["start"] / s["floor"]) + 0.5)  # 0.125 / 2^6 = 0.00195 deg
     return dict(step=s["start"], max_step=s["max"], min_step=s["start"] / 2**halvings * (1 - 1e-9),
-                stations=False, grow_after=s["grow_after"])
+                stations=False, grow_after=s["grow_after"], predictor="previous")
 
 
 # ----------------------------------------------------------------------------- curve analysis
@@ -857,10 +868,10 @@ def write_curve(path: Path, branch: Branch) -> None:
 
 
 def write_state_vtu(path: Path, tape: Tape, x: np.ndarray) -> None:
-    """VTU of a state with per-face bending strain |d dihedral| and curvatures along x and s."""
+    """VTU of a state: the standard fields (``post.write_state``), bending strain |d dihedral|, curvatures along x, s."""
     kap = material_curvatures(tape, x)
-    ds.mesh.write_vtu(path, tape.mesh, x, cell_data={"bending_strain": dihedral_change(tape.mesh, x),
-                                                     "kappa_x": kap[:, 0], "kappa_s": kap[:, 1]})
+    write_state(path, tape.shell, x, cell_data={"bending_strain": dihedral_change(tape.mesh, x),
+                                                "kappa_x": kap[:, 0], "kappa_s": kap[:, 1]})
 
 
 def rel(measured: float, reference: float) -> float:
@@ -947,6 +958,8 @@ def mesh_row(r: dict, lv: Level, setup: dict) -> dict:
     row = dict(h=r["h"], vertices=tape.mesh.n_vertices, dofs=3 * tape.mesh.n_vertices,
                band=len(tape.left), peak=Mp, theta_peak=tp, plateau=plateau_mean(load, *lv.plateau),
                asym_peak=asym[np.argmax(load.M)],
+               asym_max=float(max(asym.max(), np.abs(unload.data["M_left"] - unload.data["M_right"]).max()
+                                  if unload is not None and len(unload.theta) else 0.0)),
                asym_plateau=float(asym[plateau_sel].max()) if plateau_sel.any() else float("nan"),
                shear=float(np.abs(load.data["shear_z"]).max()),
                steps=len(load.theta) + (len(unload.theta) if unload else 0),
@@ -970,7 +983,9 @@ MESH_COLUMNS = [Column("h", "h [mm]", "g"), Column("vertices", "vertices", "d"),
                 Column("peak", "peak M [N mm]", ".1f"), Column("theta_peak", "θ_peak [deg]", ".1f"),
                 Column("plateau", "plateau [N mm]", ".2f"), Column("hysteresis", "hysteresis [mJ]", ".1f"),
                 Column("hyst_fraction", "of loading work", ".2f"),
+                Column("asym_peak", "abs(M_L−M_R) at the peak [N mm]", ".2f"),
                 Column("asym_plateau", "max abs(M_L−M_R), plateau [N mm]", ".2f"),
+                Column("asym_max", "max abs(M_L−M_R), all steps [N mm]", ".2f"),
                 Column("shear", "max abs(F_z) [N]", ".3f"), Column("steps", "steps", "d"),
                 Column("subdivisions", "subdivided steps", "d"), Column("max_its", "max Newton its", "d"),
                 Column("saddles", "converged saddles", "d"),
@@ -1071,8 +1086,8 @@ def fold_table(fold: FoldGeometry, tape: Tape, post, ch4, theta: float) -> str:
         rows.append(dict(q="κ_l in the fold just after the snap [1/mm]", ours=post.kappa_l_fold, thesis=None,
                          ref=1 / R))
         rows.append(dict(q="fold half-width just after the snap / R", ours=post.half_width_R, thesis=None, ref=None))
-    return markdown_table(rows, [Column("q", "quantity"), Column("ours", "ours", ".4f"),
-                                 Column("thesis", "thesis", ".4f"), Column("ref", "theory", ".4f")])
+    return markdown_table(rows, [Column("q", "quantity"), Column("ours", f"ours (θ = {theta:g}°)", ".4f"),
+                                 Column("thesis", "thesis (θ = 90°)", ".4f"), Column("ref", "theory", ".4f")])
 
 
 def opposite_checks(best, fold, load, lv, ch4, refs) -> list[Check]:
@@ -1111,6 +1126,7 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
     d = drops(eq)
     fall = int(np.argmin(np.diff(eq.M))) if len(eq.M) > 1 else 0  # the largest one-step fall of M
     after = float(eq.M[fall + 1]) if len(eq.M) > 1 else float("nan")
+    after_drop = float(eq.M[d[0] + 1]) if d.size else float("nan")  # the moment just after the first drop
     end_theta = float(eq.theta[-1])
     at24 = float(np.interp(24.0, eq.theta, eq.M)) if end_theta >= 24.0 else float("nan")
     small = np.diff(eq.theta)
@@ -1160,9 +1176,11 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
         Check("equal: peak moment", f"within 15% of {target['peak_moment_Nmm']} N mm",
               f"{Mp:.1f} N mm ({rel(Mp, target['peak_moment_Nmm']):+.1%}) at {tp:.2f}°",
               _within(Mp, target["peak_moment_Nmm"], 0.15)),
-        Check("equal: moment after the drop", f"within 20% of {target['post_drop_Nmm']} N mm (after the largest fall)",
-              f"{after:.1f} N mm ({rel(after, target['post_drop_Nmm']):+.1%})",
-              _within(after, target["post_drop_Nmm"], 0.20)),
+        Check("equal: moment after the drop", f"within 20% of {target['post_drop_Nmm']} N mm, just after the first "
+              "discrete drop",
+              f"{after_drop:.1f} N mm ({rel(after_drop, target['post_drop_Nmm']):+.1%})" if d.size
+              else f"no discrete drop (after the largest one-step fall: {after:.1f} N mm)",
+              _within(after_drop, target["post_drop_Nmm"], 0.20)),
         Check("equal: moment at 24°", f"within 20% of {target['moment_at_24deg_Nmm']} N mm",
               f"{at24:.1f} N mm ({rel(at24, target['moment_at_24deg_Nmm']):+.1%})" if np.isfinite(at24)
               else f"not reached (tracking ended at {end_theta:.2f}°)",
@@ -1288,8 +1306,8 @@ def table_4_1(summary, refs, ch4) -> str:
                                   Column("d_thesis", "ours vs thesis [%]", "+.1f")])
 
 
-def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
-    """Run the chapter-4 validation at ``level`` and write ``out_dir/ch4``; True when all checks pass."""
+def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
+    """Run the chapter-4 validation at ``level`` and write ``out_dir/ch4``; truthy when all checks pass."""
     if level not in LEVELS:
         raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
     lv = LEVELS[level]
@@ -1318,10 +1336,9 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
         checks.append(Check("quick level run time", f"< {QUICK_BUDGET_S:.0f} s", f"{elapsed:.0f} s",
                             elapsed < QUICK_BUDGET_S))
     write_report(out, level, elapsed, checks, sections)
-    passed = all(c.passed for c in checks if c.passed is not None)
     for c in checks:
         print(f"  {c.verdict:4s}  {c.name}: {c.measured} ({c.criterion})")
-    return passed
+    return SuiteResult("ch4", checks, elapsed, out / "report.md")
 
 
 def write_report(out: Path, level: str, elapsed: float, checks: list[Check], sections: list[str]) -> None:

@@ -45,7 +45,7 @@ from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell import paths
 from ddg_shell.paths import figures
 from ddg_shell.paths.cap_eversion import CapEversion, cap_eversion, cyclic_projector
-from ddg_shell.post import Check, Column, checks_table, is_monotone, write_table
+from ddg_shell.post import Check, Column, SuiteResult, checks_table, is_monotone, write_state, write_table
 
 
 @dataclass(frozen=True)
@@ -185,10 +185,7 @@ def write_band_vtu(folder: Path, name: str, cap: CapEversion, images) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     for k, q in enumerate(images):
         x = cap.x(q)
-        fe = cap.shell.face_energies(x)
-        ds.mesh.write_vtu(folder / f"{name}_image{k}.vtu", cap.mesh, x,
-                          point_data={"uz": x[:, 2] - cap.mesh.X[:, 2]},
-                          cell_data={"stretch_energy": fe[:, 0], "bend_energy": fe[:, 1]})
+        write_state(folder / f"{name}_image{k}.vtu", cap.shell, x, point_data={"uz": x[:, 2] - cap.mesh.X[:, 2]})
 
 
 # ----------------------------------------------------------------------------- studies
@@ -424,14 +421,14 @@ def acceptance(canon, sweeps, skipped, level, targets) -> tuple[list[Check], dic
         rel = _rel(r.barrier, b[key])
         checks.append(Check(f"barrier {seed} ({opt}, h = {h:g}, {r.cap.mesh.n_vertices} v)",
                             f"within 15 % of {b[key]} mJ ({key})", f"{r.barrier:.3f} mJ ({100 * rel:+.1f} %)",
-                            abs(rel) <= 0.15))
+                            abs(rel) <= 0.15, **_case(r, b[key])))
     thick = {r.cap.params["t"]: r for r in sweeps if np.isclose(np.degrees(r.cap.params["theta"]), THETA_DEG)}
     ts = targets["thickness_sweep_fire"]
     for t, ref in zip(ts["t_mm"], ts["barrier_mJ"]):
         r = thick.get(float(t))
         measured = "no everted state" if r is None else f"{r.barrier:.3f} mJ ({100 * _rel(r.barrier, ref):+.1f} %)"
         checks.append(Check(f"thickness sweep t = {t:g} mm", f"within 20 % of {ref} mJ", measured,
-                            r is not None and abs(_rel(r.barrier, ref)) <= 0.20))
+                            r is not None and abs(_rel(r.barrier, ref)) <= 0.20, **_case(r, ref)))
     if len(thick) >= 2:
         ts_, bs_ = np.array(sorted(thick)), np.array([thick[t].barrier for t in sorted(thick)])
         p = float(np.polyfit(np.log(ts_), np.log(bs_), 1)[0])
@@ -452,7 +449,7 @@ def acceptance(canon, sweeps, skipped, level, targets) -> tuple[list[Check], dic
         measured = (f"no everted state (Newton from the mirror: E = {gone[0]['everted']:.1e} mJ)" if gone else "not run"
                     ) if r is None else f"{r.barrier:.3f} mJ ({100 * _rel(r.barrier, ref):+.1f} %)"
         checks.append(Check(f"depth sweep end theta = {theta:g} deg", f"about {ref} mJ (within 20 %)", measured,
-                            r is not None and abs(_rel(r.barrier, ref)) <= 0.20))
+                            r is not None and abs(_rel(r.barrier, ref)) <= 0.20, **_case(r, ref)))
     every = canon + [r for r in sweeps if r not in canon]
     uncertified = [r.name for r in every if not r.certified]
     checks.append(Check("saddles certified", "index 1 (axisymmetric: index 1 in the C6-invariant subspace); "
@@ -464,6 +461,14 @@ def acceptance(canon, sweeps, skipped, level, targets) -> tuple[list[Check], dic
                         f"{len(every) - len(unconverged)} of {len(every)}"
                         + (f"; not converged: {', '.join(unconverged)}" if unconverged else ""), not unconverged))
     return checks, numbers
+
+
+def _case(run: "Run | None", reference: float) -> dict:
+    """The summary-index fields of a barrier check (reference, value, mesh, run time); empty without a run."""
+    if run is None:
+        return dict(reference=reference)
+    return dict(reference=reference, value=run.barrier, mesh=f"{run.cap.mesh.n_vertices:,} vertices",
+                seconds=run.time)
 
 
 # ----------------------------------------------------------------------------- report
@@ -665,10 +670,10 @@ def write_report(out: Path, level_name: str, level: Level, targets: dict, suppor
 
 
 # ----------------------------------------------------------------------------- entry point
-def run(level: str, out_dir: Path) -> bool:
+def run(level: str, out_dir: Path) -> SuiteResult:
     """Run the chapter 6 validation at ``level`` ("quick" or "full") into ``out_dir/ch6/``.
 
-    Returns True when every acceptance check passes.
+    The result is truthy when every acceptance check passes.
     """
     if level not in LEVELS:
         raise ValueError(f"unknown level {level!r}; use one of {', '.join(LEVELS)}")
@@ -711,4 +716,4 @@ def run(level: str, out_dir: Path) -> bool:
     for c in checks:
         print(f"  [{c.verdict}] {c.name}: {c.measured}")
     print(f"   report: {out / 'report.md'} ({timings['total_s']:.0f} s)")
-    return all(c.passed for c in checks if c.passed is not None)
+    return SuiteResult("ch6", checks, timings["total_s"], out / "report.md")

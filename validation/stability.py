@@ -33,6 +33,7 @@ import scipy.sparse.linalg as spla
 
 import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text
+from ddg_shell.post import Check, SuiteResult
 from ddg_shell.problems import cantilever, clamped_plate, tip_deflection
 from ddg_shell.solvers import ReducedProblem, lowest_eigenvalues
 
@@ -276,7 +277,8 @@ def _markdown(rows) -> str:
     return head + "\n".join(lines) + "\n"
 
 
-def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
+def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
+    """Run every stability case at ``level`` and write ``out_dir/stability``; truthy when all pass."""
     out = Path(out_dir) / "stability"
     t0 = time.perf_counter()
     rows = []
@@ -303,4 +305,14 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> bool:
               + ("\nAll cases converged.\n" if not failed else f"\nNot converged: {', '.join(failed)}.\n"))
     atomic_write_text(out / "report.md", report)
     print(_markdown(rows))
-    return not failed and spread < 1e-6
+    return SuiteResult("stability", checks(rows, spread), total, out / "report.md")
+
+
+def checks(rows: list[dict], spread: float) -> list[Check]:
+    """One check per case (it converged; its error against the reference is shown) and the modulus-spread check."""
+    out = [Check(f"{r['group']}: {r['case']}", "Newton converged",
+                 f"rel. error {r['rel_error']:.2e}, {r['iterations']} its, condition {r['condition']:.1e}",
+                 bool(r["converged"]), r["note"], seconds=r["time_s"]) for r in rows]
+    out.append(Check("modulus scaling", "spread of w/w_ref over E = 1 ... 1e12 < 1e-6", f"{spread:.1e}",
+                     bool(spread < 1e-6)))
+    return out

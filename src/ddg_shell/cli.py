@@ -1,7 +1,8 @@
-"""Command line: ``ddg-shell demo`` and ``ddg-shell validate [SUITE] [--level quick|full] [--out DIR]``.
+"""Command line: ``ddg-shell demo``, ``ddg-shell validate [SUITE] [--level quick|full] [--out DIR]``, ``ddg-shell view``.
 
 Validation suites live in the source tree's ``validation/`` folder (one
-module per thesis chapter, each exposing ``run(level, out_dir) -> bool``);
+module per thesis chapter, each exposing ``run(level, out_dir) -> SuiteResult``);
+``validate`` runs them and writes the summary ``DIR/index.md`` (``post.index``);
 they are found next to the installed package of an editable install.
 """
 
@@ -12,15 +13,24 @@ import importlib.util
 import logging
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-# suite name -> module file in validation/
+@dataclass(frozen=True)
+class Suite:
+    """A validation suite: its module file in ``validation/`` and rough run times (s) per level on 2 cores."""
+
+    module: str
+    quick_s: float
+    full_s: float
+
+
 SUITES = {
-    "ch2": "ch2_verification.py",
-    "ch3": "ch3_photoactive.py",
-    "ch4": "ch4_tape_spring.py",
-    "ch6": "ch6_neb.py",
-    "stability": "stability.py",
+    "ch2": Suite("ch2_verification.py", 150, 3600),
+    "ch3": Suite("ch3_photoactive.py", 400, 5400),
+    "ch4": Suite("ch4_tape_spring.py", 420, 4500),
+    "ch6": Suite("ch6_neb.py", 300, 3600),
+    "stability": Suite("stability.py", 60, 900),
 }
 
 
@@ -29,7 +39,7 @@ def _validation_dir() -> Path:
 
 
 def _load_suite(name: str):
-    path = _validation_dir() / SUITES[name]
+    path = _validation_dir() / SUITES[name].module
     if not path.exists():
         raise SystemExit(f"validation suite {name!r} not found at {path}; the suites ship with the source "
                          "tree: clone the repository and install it with `pip install -e .`")
@@ -48,20 +58,45 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_validate(args) -> int:
+    from .post.index import write_index
+
     level = "quick" if args.quick else args.level
-    available = [name for name, module in SUITES.items() if (_validation_dir() / module).exists()]
+    available = [name for name, suite in SUITES.items() if (_validation_dir() / suite.module).exists()]
     names = available if args.suite in (None, "all") else [args.suite]
     for name in names:
         if name not in SUITES:
             raise SystemExit(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
-    ok = True
-    for name in names:
+    estimate = sum(getattr(SUITES[n], f"{level}_s") for n in names)
+    print(f"== ddg-shell validate: {', '.join(names)} at level {level}, roughly {_duration(estimate)} on 2 cores; "
+          f"reports in {Path(args.out)}")
+    t_start, results = time.perf_counter(), []
+    for k, name in enumerate(names, 1):
         t0 = time.perf_counter()
-        print(f"== validate {name} (level {level}) -> {Path(args.out) / name}")
-        passed = _load_suite(name).run(level=level, out_dir=Path(args.out))
-        print(f"== {name}: {'PASS' if passed else 'FAIL'} in {time.perf_counter() - t0:.1f} s")
-        ok &= bool(passed)
+        print(f"== [{k}/{len(names)}] {name} (level {level}) -> {Path(args.out) / name}", flush=True)
+        result = _load_suite(name).run(level=level, out_dir=Path(args.out))
+        for check in result.checks:
+            print(f"   {check.verdict:7s} {name}: {check.name}: {check.measured}", flush=True)
+        print(f"== {name}: {'PASS' if result else 'FAIL'} in {time.perf_counter() - t0:.1f} s", flush=True)
+        results.append(result)
+        write_index(Path(args.out), results, level, time.perf_counter() - t_start)  # readable while it runs
+    total = time.perf_counter() - t_start
+    write_index(Path(args.out), results, level, total)
+    ok = all(results)
+    print(f"== total {total:.0f} s: {'all suites pass' if ok else 'SOME CHECKS FAILED'}; "
+          f"summary in {Path(args.out) / 'index.md'}")
     return 0 if ok else 1
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds / 60:.0f} minutes" if seconds < 5400 else f"{seconds / 3600:.1f} hours"
+
+
+def _cmd_view(args) -> int:
+    from .post.view import render_vtu
+
+    out = render_vtu(args.file, args.png, field=args.field)
+    print(f"wrote {out}")
+    return 0
 
 
 def main(argv=None) -> int:
@@ -78,6 +113,11 @@ def main(argv=None) -> int:
     val.add_argument("--quick", action="store_true", help="same as --level quick")
     val.add_argument("--out", default="reports", help="report folder (default ./reports)")
     val.set_defaults(func=_cmd_validate)
+    view = sub.add_parser("view", help="render a VTU file (a deformed state) to PNG with matplotlib")
+    view.add_argument("file", help="a .vtu file written by ddg_shell (or any triangle-mesh VTU)")
+    view.add_argument("--png", default=None, help="output PNG (default: FILE with .png)")
+    view.add_argument("--field", default=None, help="cell or point field to colour by (default: the first cell field)")
+    view.set_defaults(func=_cmd_view)
     args = parser.parse_args(argv)
     if args.verbose:
         logging.basicConfig(level=logging.DEBUG, format="%(asctime)s %(name)s: %(message)s")

@@ -1,14 +1,18 @@
-"""Post-processing for validation reports: tables and checks (``report``) and PNG plots (``plots``).
+"""Post-processing: tables and checks (``report``), PNG plots (``plots``), VTU states with the standard
+fields (``state``), the validation summary (``index``) and a VTU-to-PNG viewer (``view``).
 
 matplotlib is imported only inside the plotting functions (Agg backend).
 """
 
-from .plots import convergence_plot, deformed_shape_plot, error_time_plot, profile_plot, trajectory_plot
-from .report import (Check, Column, checks_table, format_value, is_monotone, markdown_table, nearest_row,
+from .plots import (convergence_plot, deformed_shape_plot, error_time_plot, profile_plot, surface_plot,
+                    trajectory_plot)
+from .state import state_fields, write_state
+from .report import (Check, Column, SuiteResult, checks_table, format_value, is_monotone, markdown_table, nearest_row,
                      observed_order, write_csv, write_table)
 
 __all__ = [
-    "Check", "Column", "checks_table", "format_value", "is_monotone", "markdown_table", "nearest_row",
+    "Check", "Column", "SuiteResult", "checks_table", "format_value", "is_monotone", "markdown_table", "nearest_row",
     "observed_order", "write_csv", "write_table",
-    "convergence_plot", "deformed_shape_plot", "error_time_plot", "profile_plot", "trajectory_plot",
+    "convergence_plot", "deformed_shape_plot", "error_time_plot", "profile_plot", "surface_plot", "trajectory_plot",
+    "state_fields", "write_state",
 ]

@@ -141,23 +141,29 @@ def deformed_shape_plot(path, mesh, x: np.ndarray, *, magnify: float = 1.0, valu
     values : (N,) colour field (default the displacement magnitude ``|x - X|``, unmagnified).
     view : (elevation, azimuth) in degrees.
     """
-    plt = _pyplot()
     u = x - mesh.X
     values = np.linalg.norm(u, axis=1) if values is None else np.asarray(values, float)
-    drawn = mesh.X + magnify * u
+    surface_plot(path, mesh.X + magnify * u, mesh.faces, values[mesh.faces].mean(axis=1), label=label,
+                 title=f"{title} (displacement x {magnify:.3g})", view=view)
+
+
+def surface_plot(path, points: np.ndarray, faces: np.ndarray, face_values: np.ndarray, *, label: str = "",
+                 title: str = "", view: tuple[float, float] = (25.0, -60.0)) -> None:
+    """3D picture of the triangles ``faces`` (F, 3) over ``points`` (N, 3), coloured by ``face_values`` (F,)."""
+    plt = _pyplot()
     fig = plt.figure(figsize=(7.5, 5.0))
     ax = fig.add_subplot(projection="3d")
-    surf = ax.plot_trisurf(drawn[:, 0], drawn[:, 1], drawn[:, 2], triangles=mesh.faces, cmap="viridis",
+    surf = ax.plot_trisurf(points[:, 0], points[:, 1], points[:, 2], triangles=faces, cmap="viridis",
                            linewidth=0.0, antialiased=False)
-    surf.set_array(values[mesh.faces].mean(axis=1))
+    surf.set_array(np.asarray(face_values, float))
     surf.autoscale()
-    extent = np.ptp(drawn, axis=0)
+    extent = np.ptp(points, axis=0)
     ax.set_box_aspect(np.maximum(extent, 0.2 * extent.max()))  # thin directions drawn at least 1/5 of the largest
     ax.view_init(*view)
     for axis in ("x", "y", "z"):
         ax.locator_params(axis=axis, nbins=4)
     ax.set(xlabel="x", ylabel="y", zlabel="z")
-    ax.set_title(f"{title} (displacement x {magnify:.3g})", fontsize=9)
+    ax.set_title(title, fontsize=9)
     fig.colorbar(surf, ax=ax, shrink=0.6, label=label)
     fig.tight_layout()
     fig.savefig(path, dpi=130)

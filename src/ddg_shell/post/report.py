@@ -26,17 +26,53 @@ class Column:
 
 @dataclass
 class Check:
-    """An acceptance check: ``passed`` is True/False, or None when the run did not reach the mesh it needs."""
+    """An acceptance check: ``passed`` is True/False, or None when the run did not reach the mesh it needs.
+
+    ``reference`` and ``value`` (optional numbers, same unit) give the
+    summary index its relative-error column; ``mesh`` (e.g. "2,145 vertices")
+    and ``seconds`` (run time of the case) its size and time columns.
+    """
 
     name: str
     criterion: str
     measured: str
     passed: bool | None
     note: str = ""
+    reference: float | None = None
+    value: float | None = None
+    mesh: str = ""
+    seconds: float | None = None
 
     @property
     def verdict(self) -> str:
         return {True: "PASS", False: "FAIL", None: "not run"}[self.passed]
+
+    @property
+    def rel_error(self) -> float | None:
+        """``value / reference - 1`` when both are numbers (None otherwise)."""
+        if self.reference is None or self.value is None or self.reference == 0:
+            return None
+        return float(self.value) / float(self.reference) - 1.0
+
+
+@dataclass
+class SuiteResult:
+    """What a validation suite's ``run`` returns: its checks, run time (s) and report path.
+
+    Truthy when no check failed (checks that were not run do not count).
+    """
+
+    name: str
+    checks: list
+    seconds: float
+    report: Path
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed is not False for c in self.checks)
+
+    def __bool__(self) -> bool:
+        return self.passed
 
 
 def format_value(value, fmt: str = "") -> str:
