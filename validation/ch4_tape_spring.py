@@ -36,13 +36,22 @@ Opposite sense: ``theta`` 0 -> 90 deg per end in 0.5 deg stations and back
 (``ds.continuation`` with stations: a failed step is subdivided, a station is
 never skipped).  Equal sense: adaptive, 0.125 deg per end to start, doubled
 after three successes up to 0.5 deg, halved on a failure down to ~0.002 deg,
-no imperfection, no arc length, no damping.
+no imperfection, no arc length, no damping; each Newton solve starts from the
+prior step's converged state (the opposite-sense runs use a secant predictor).
 
 Long runs write their curve as they go (``DIR/ch4/progress_*.csv``) and each
 finished branch to ``DIR/ch4/branch_*.npz``; with ``DDG_SHELL_RESUME=1`` a
 finished branch found there (same mesh, same range) is reused instead of
 recomputed.  ``python validation/ch4_tape_spring.py branch ...`` computes one
-branch (to run meshes in separate processes); see ``main``.
+branch (to run meshes in separate processes); see ``main``.  The full level in
+one process takes about 12 minutes of CPU on an idle core for the four
+opposite-sense meshes and the equal-sense runs, several times that on a loaded
+shared machine; split it as
+
+    python validation/ch4_tape_spring.py branch opposite 0.7 --out DIR   # one process each,
+    python validation/ch4_tape_spring.py branch opposite 1 --out DIR     # in parallel
+    ... (opposite 2, 1.4; equal 1.4; symmetric 2)
+    DDG_SHELL_RESUME=1 ddg-shell validate ch4 --level full --out DIR
 """
 
 
@@ -94,7 +103,7 @@ LEVELS = {
     # a coarse mesh through the snap and into the plateau (30 s on an idle core, a few minutes on a loaded one)
     "quick": Level(meshes=(2.0,), opposite_stop=25.0, unload=False, equal_h=None, equal_stop=0.0,
                    symmetric_h=None, plateau=(20.0, 25.0), peak_rtol=0.20, plateau_rtol=0.10),
-    "full": Level(meshes=(2.0, 1.4, 1.0), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
+    "full": Level(meshes=(2.0, 1.4, 1.0, 0.7), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
                   symmetric_h=2.0, plateau=(20.0, 90.0), peak_rtol=0.10, plateau_rtol=0.10),
 }
 QUICK_BUDGET_S = 600.0
@@ -184,12 +193,13 @@ class Tape:
     setup : the targets' ``setup`` dict (L, R, alpha_deg, t, E, nu; mm, N/mm^2).
     h : target edge length (mm).
     sense : "opposite" or "equal".
-    structured : gmsh transfinite grid with alternating diagonals instead of the
-        unstructured Frontal-Delaunay mesh; with an even number of cells across,
-        it is mirror-symmetric about the centreline (a diagnostic).
+    structured : as for ``ds.mesh.tape_spring``: True for a single-diagonal grid,
+        "alternate" for alternating diagonals, which with an even number of cells
+        across is mirror-symmetric about the centreline (a diagnostic; that
+        pattern is too stiff in twist, see ``ddg_shell.mesh.generators``).
     """
 
-    def __init__(self, setup: dict, h: float, sense: str, structured: bool = False):
+    def __init__(self, setup: dict, h: float, sense: str, structured: bool | str = False):
         if sense not in ("opposite", "equal"):
             raise ValueError(f"sense must be 'opposite' or 'equal'; got {sense!r}")
         self.setup, self.h, self.sense = setup, h, sense
@@ -1209,7 +1219,7 @@ def equal_section(setup, lv, ch4, out, opp_summary) -> tuple[str, list[Check], B
 
 def symmetric_branch(setup: dict, h: float, stop: float, out: Path) -> Branch:
     """Equal sense on the mirror-symmetric structured mesh, same schedule (a diagnostic of saddle tracking)."""
-    tape = Tape(setup, h, "equal", structured=True)
+    tape = Tape(setup, h, "equal", structured="alternate")
     return run_branch(tape, f"equal_structured_h{h:g}", 0.0, stop, equal_schedule(), out, keep=keep_equal)
 
 
@@ -1225,7 +1235,7 @@ def symmetric_section(setup: dict, lv: Level, eq: Branch, out: Path) -> str:
     sym = symmetric_branch(setup, lv.symmetric_h, lv.equal_stop, out)
     write_curve(out / f"curve_equal_structured_h{lv.symmetric_h:g}.csv", sym)
     mesh = ds.mesh.tape_spring(float(setup["L"]), float(setup["R"]), math.radians(setup["alpha_deg"]),
-                               lv.symmetric_h, structured=True)
+                               lv.symmetric_h, structured="alternate")
     from scipy.spatial import cKDTree
 
     gap, image = cKDTree(mesh.X).query(mesh.X * [1.0, -1.0, 1.0])

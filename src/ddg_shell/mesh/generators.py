@@ -10,10 +10,18 @@ Meshing
 * ``structured=False``: gmsh Frontal-Delaunay triangulation of the chart with
   target edge length ``h``.
 * ``structured=True``, rectangular charts (strip, tape spring, cylinder,
-  cylindrical patch): gmsh transfinite grid with *alternating* diagonals
-  (gmsh arrangement ``"Alternate"``: the diagonal direction alternates from
-  cell to cell, so the mesh has no preferred diagonal direction; vertices have
-  valence 4 or 8).  The grid spacing is ``extent / n`` with
+  cylindrical patch): gmsh transfinite grid, every cell cut by the same
+  diagonal (gmsh arrangement ``"Right"``; every interior vertex has valence 6).
+  ``structured="alternate"`` alternates the diagonal from cell to cell
+  (``"Alternate"``: valence 4 or 8, mirror-symmetric with an even cell
+  count).  Warning, measured: the discrete bending of alternating (and
+  "crossed", four triangles per cell) grids does not converge to Kirchhoff
+  under twist — a clamped square plate under a centre load stays 25-27 %
+  too stiff from 16 x 16 to 64 x 64 cells, while single-diagonal grids and
+  gmsh meshes converge (-4.5 / -3.0 / -1.7 %, tests/test_mesh_convergence.py);
+  the averaged mid-edge normals lock the twisting mode on that pattern.  Use
+  "alternate" only where exact mirror symmetry matters more than twist.
+  The grid spacing is ``extent / n`` with
   ``n = ceil(extent / h)``, raised where needed so that required vertices (load
   points) fall on grid nodes.
 * ``structured=True``, disc charts (disc, spherical cap): a concentric ring
@@ -57,7 +65,7 @@ __all__ = [
 
 _GMSH_LOCK = threading.Lock()
 _OPTIONS = {"General.Terminal": 0, "Mesh.Algorithm": 6, "Mesh.MeshSizeFromCurvature": 0}  # 6: Frontal-Delaunay
-_ARRANGEMENT = "Alternate"
+_ARRANGEMENT = {True: "Right", "alternate": "Alternate"}  # gmsh transfinite arrangements
 _REL_TOL = 1e-9  # relative tolerance for "point lies on a side / is a vertex"
 
 
@@ -168,8 +176,8 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
         Chart rectangle (physical length units).
     h : float
         Target edge length in the chart.
-    structured : bool
-        Transfinite grid with alternating diagonals instead of Frontal-Delaunay.
+    structured : bool or "alternate"
+        Transfinite grid (single diagonal; alternating with "alternate") instead of Frontal-Delaunay.
     points : (k, 2) array_like, optional
         Chart points that must be mesh vertices (embedded, or split into the
         boundary where they lie on a side; grid nodes when structured).
@@ -192,6 +200,8 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
         left, right = np.abs(points[:, 0] - u0) < tol, np.abs(points[:, 0] - u1) < tol
         points = np.vstack([points, np.column_stack([np.full(right.sum(), u0), points[right, 1]]),
                             np.column_stack([np.full(left.sum(), u1), points[left, 1]])])
+    if structured not in (False, True, "alternate"):
+        raise ValueError(f"structured must be False, True or 'alternate'; got {structured!r}")
     du = dv = h
     if structured:
         nu = _grid_count(u1 - u0, h, (points[:, 0] - u0) / (u1 - u0))
@@ -213,7 +223,7 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
                 gmsh.model.mesh.setTransfiniteCurve(tag, max(1, math.ceil(seg / h - 1e-9)) + 1)
         if structured:
             corners = [ptags[i] for i in np.nonzero(np.diff(side, prepend=-1))[0]]
-            gmsh.model.mesh.setTransfiniteSurface(surf, _ARRANGEMENT, corners)
+            gmsh.model.mesh.setTransfiniteSurface(surf, _ARRANGEMENT[structured], corners)
         elif itags:
             gmsh.model.mesh.embed(0, itags, 2, surf)
         uv, tris = _triangles_from_gmsh(gmsh)
@@ -358,7 +368,7 @@ def _shell(X, tris, chart):
 
 
 # ----------------------------------------------------------------- generators
-def strip(L: float, b: float, h: float, structured: bool = False) -> ShellMesh:
+def strip(L: float, b: float, h: float, structured: bool | str = False) -> ShellMesh:
     """Flat rectangular strip ``x in [0, L]``, ``y in [-b/2, b/2]``, ``z = 0``.
 
     Parameters: ``L`` length, ``b`` width, ``h`` target edge length (length
@@ -383,7 +393,7 @@ def disc(R: float, h: float, structured: bool = False) -> ShellMesh:
     return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv)
 
 
-def tape_spring(L: float, R: float, alpha: float, h: float, structured: bool = False) -> ShellMesh:
+def tape_spring(L: float, R: float, alpha: float, h: float, structured: bool | str = False) -> ShellMesh:
     """Open tape spring: a circular-arc cross-section swept along x.
 
     ``x in [-L/2, L/2]``; the cross-section is an arc of radius ``R`` subtending
@@ -428,7 +438,7 @@ def spherical_cap(R: float, theta: float, h: float, structured: bool = False) ->
 _AXIS_SHIFT = {"y": 0, "z": 1, "x": 2}
 
 
-def cylinder(R: float, L: float, h: float, axis: str = "y", structured: bool = False) -> ShellMesh:
+def cylinder(R: float, L: float, h: float, axis: str = "y", structured: bool | str = False) -> ShellMesh:
     """Closed cylinder (periodic around, open at both ends) of radius ``R`` and length ``L``.
 
     For ``axis="y"``: ``y in [0, L]``, ``x = R sin(phi)``, ``z = R cos(phi)``.
@@ -453,7 +463,7 @@ def cylinder(R: float, L: float, h: float, axis: str = "y", structured: bool = F
     return _shell(np.roll(X, _AXIS_SHIFT[axis], axis=1), tris, uv)
 
 
-def cylindrical_patch(R: float, angle: float, L: float, h: float, structured: bool = False) -> ShellMesh:
+def cylindrical_patch(R: float, angle: float, L: float, h: float, structured: bool | str = False) -> ShellMesh:
     """Open cylindrical panel: axis y, ``phi in [-angle/2, angle/2]``, ``y in [0, L]``.
 
     ``x = R sin(phi)``, ``z = R cos(phi)`` (the panel's crown is at +z),
