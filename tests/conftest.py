@@ -22,3 +22,27 @@ def cylinder_patch_mesh():
 def plate_mesh():
     """Flat unit strip, ~80 vertices."""
     return ds.mesh.strip(L=1.0, b=0.6, h=0.12)
+
+
+@pytest.fixture(scope="session")
+def load_script():
+    """``load_script("validation/ch2_verification.py")``: import a script of the repository by path, as the CLI does.
+
+    The module is registered in ``sys.modules`` (dataclasses and pickling look it up by name).
+    """
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+
+    def load(relative: str):
+        path = root / relative
+        name = "script_" + path.stem
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        return module
+
+    return load

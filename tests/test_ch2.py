@@ -7,23 +7,14 @@ vertex count, and never needs to be below 1 %.  Thesis values are read from
 when the file is not available.
 """
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from ddg_shell import problems as pb
 
-SUITE = Path(__file__).resolve().parents[1] / "validation" / "ch2_verification.py"
-
-
 @pytest.fixture(scope="module")
-def suite():
-    spec = importlib.util.spec_from_file_location("ch2_verification_under_test", SUITE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def suite(load_script):
+    return load_script("validation/ch2_verification.py")
 
 
 @pytest.fixture(scope="module")

@@ -77,17 +77,11 @@ def test_symmetry_projector_and_asymmetry_measure(cap):
 
 
 @pytest.mark.slow
-def test_quick_validation_suite(tmp_path):
+def test_quick_validation_suite(tmp_path, load_script):
     """``ddg-shell validate ch6 --level quick``: every check but the theta = 30 deg end (no everted state) passes."""
-    import importlib.util
     import json
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "validation" / "ch6_neb.py"
-    spec = importlib.util.spec_from_file_location("ch6_neb", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    module.run("quick", tmp_path)
+    load_script("validation/ch6_neb.py").run("quick", tmp_path)
     results = json.loads((tmp_path / "ch6" / "results.json").read_text())
     failed = [c["name"] for c in results["checks"] if c["passed"] is False]
     assert failed == ["depth sweep end theta = 30 deg"], failed

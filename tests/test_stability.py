@@ -1,18 +1,15 @@
 """The fast part of the stability suite (validation/stability.py) on its coarsest ("test") meshes."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-_PATH = Path(__file__).resolve().parents[1] / "validation" / "stability.py"
-_spec = importlib.util.spec_from_file_location("stability_suite", _PATH)
-stability = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(stability)
+
+@pytest.fixture(scope="module")
+def stability(load_script):
+    return load_script("validation/stability.py")
 
 
-def test_thin_shells_converge_to_the_same_scaled_answer():
+def test_thin_shells_converge_to_the_same_scaled_answer(stability):
     rows = {r["case"]: r for r in stability.stiff_cases("test")}
     for t_over_L in ("0.01", "0.001"):
         row = rows[f"cantilever t/L={t_over_L}"]
@@ -27,19 +24,19 @@ def test_thin_shells_converge_to_the_same_scaled_answer():
     assert max(errors) - min(errors) < 5e-3  # thickness-independent once scaled
 
 
-def test_modulus_scaling_is_exact():
+def test_modulus_scaling_is_exact(stability):
     rows, spread = stability.modulus_cases("test")
     assert all(r["converged"] for r in rows)
     assert spread < 1e-9
 
 
-def test_nearly_incompressible_plate():
+def test_nearly_incompressible_plate(stability):
     rows = stability.poisson_cases("test")
     assert all(r["converged"] and r["iterations"] <= 5 for r in rows)
     assert all(r["rel_error"] < 0.15 for r in rows)  # coarse disc: the band clamp costs ~10 %
 
 
-def test_full_turn_follows_the_elastica():
+def test_full_turn_follows_the_elastica(stability):
     (row,) = stability.full_turn("test")
     assert row["converged"], row["note"]
     assert "reached 360" in row["note"]
@@ -47,6 +44,6 @@ def test_full_turn_follows_the_elastica():
 
 
 @pytest.mark.slow
-def test_quick_suite_passes(tmp_path):
+def test_quick_suite_passes(stability, tmp_path):
     assert stability.run("quick", tmp_path)
     assert (tmp_path / "stability" / "report.md").exists()

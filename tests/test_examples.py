@@ -1,0 +1,36 @@
+"""Every script in examples/ runs at a small size and reproduces its headline number against its reference."""
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="module")
+def example(load_script):
+    return lambda name: load_script(f"examples/{name}.py")
+
+
+def test_01_cantilever(example):
+    out = example("01_cantilever").main(h=0.25)
+    assert out["converged"]
+    assert out["w"] == pytest.approx(out["w_ref"], rel=0.015)  # Euler-Bernoulli: +0.95 % at 248 vertices
+
+
+def test_02_plate_from_mesh_file(example, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the script writes square_plate.vtu into the working directory
+    out = example("02_plate_from_mesh_file").main()
+    assert out["converged"] and (tmp_path / "square_plate.vtu").exists()
+    assert out["w"] == pytest.approx(out["w_ref"], rel=0.03)  # Kirchhoff: -2.2 % at 2,401 vertices
+
+
+def test_04_tape_spring_fold(example):
+    out = example("04_tape_spring_fold").main(h=2.0)
+    assert out["completed"]
+    M = out["M"]
+    assert M.argmax() not in (0, len(M) - 1) and M[-1] < 0.2 * M.max()  # it peaked and snapped
+    assert M[-1] == pytest.approx(out["M_star"], rel=0.15)  # Wuest's propagation moment: -7 % at 624 vertices
+
+
+def test_05_cap_eversion_barrier(example):
+    out = example("05_cap_eversion_barrier").main(h=1.4)
+    assert out["converged"] and out["index1"]
+    assert out["barrier"] == pytest.approx(out["thesis"], rel=0.15)  # +5.4 % at 199 vertices
