@@ -21,6 +21,7 @@ from .sparsity import HessianPattern
 
 _EMPTY2 = np.empty((0, 2))
 _EMPTY3 = np.empty((0, 3))
+_EMPTY18 = np.empty((0, 18))
 
 
 def _check_positions(x, n_vertices: int) -> np.ndarray:
@@ -211,7 +212,7 @@ class ShellEnergy(Form):
         return self._pattern
 
     # -------------------------------------------------------------- kernels
-    def _run(self, x, mode, face_energy=_EMPTY2, b_out=_EMPTY3, bstar=None):
+    def _run(self, x, mode, face_energy=_EMPTY2, b_out=_EMPTY3, bstar=None, face_grad=_EMPTY18):
         x = _check_positions(x, self.n_vertices)
         grad = np.zeros((self.n_vertices, 3)) if mode >= 1 else _EMPTY3
         if mode >= 2:
@@ -226,7 +227,7 @@ class ShellEnergy(Form):
         es, eb = shell_kernel(
             x, self.mesh.faces, self.mesh.opposite_vertex, self._ref_edges, self.reference_metric, self.ainv,
             self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend, mat.mu, mat.lam, mode,
-            grad, data, block_pos, row_stride, face_energy, b_out,
+            grad, data, block_pos, row_stride, face_energy, b_out, face_grad,
         )
         hess = self.pattern.matrix(data) if mode >= 2 else None
         return es, eb, (grad if mode >= 1 else None), hess
@@ -252,6 +253,20 @@ class ShellEnergy(Form):
         out = np.zeros((self.mesh.n_faces, 2))
         self._run(x, 0, face_energy=out)
         return out
+
+    def face_directional_derivatives(self, x, v) -> np.ndarray:
+        """(F,) ``v . grad U_e(x)``: each face's energy derivative along the displacement field v (N, 3).
+
+        ``U_e`` is face e's weighted energy (density and thickness included);
+        the faces' values add up to ``v . gradient(x)``.  Topology optimization
+        uses it for ``d(lambda . grad E)/d rho_e`` without a gradient per face.
+        """
+        v = _check_positions(v, self.n_vertices)
+        local = np.zeros((self.mesh.n_faces, 18))
+        self._run(x, 1, face_grad=local)
+        stencil = self._stencils
+        vs = v[np.where(stencil >= 0, stencil, 0)] * (stencil >= 0)[:, :, None]  # (F, 6, 3)
+        return np.einsum("ft,ft->f", local, vs.reshape(-1, 18))
 
     def second_fundamental_form(self, x) -> np.ndarray:
         """(F, 3) discrete second fundamental form (b11, b12, b22) in each face's basis."""

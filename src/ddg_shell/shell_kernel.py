@@ -143,7 +143,7 @@ def _add_normal_hessian(H, slots, z, u, ell, G, Jtu, sigma, Gz, C):
 @numba.njit(cache=True)
 def shell_kernel(
     x, faces, opposite, ref_edges, ref_metric, ainv, bstar, k_stretch, k_bend, mu, lam, mode,
-    grad_out, hess_data, block_pos, row_stride, face_energy, b_out,
+    grad_out, hess_data, block_pos, row_stride, face_energy, b_out, face_grad,
 ):
     """Accumulate the shell energy over all faces; returns (stretching, bending) energy.
 
@@ -160,11 +160,14 @@ def shell_kernel(
     hess_data, block_pos (F, 6, 6), row_stride (N,) : CSR data and scatter map (mode 2).
     face_energy : (F, 2) per-face (stretching, bending) energy, filled if it has F rows.
     b_out : (F, 3) discrete second fundamental form, filled if it has F rows.
+    face_grad : (F, 18) each face's own gradient contribution on its stencil (q0, q1, q2, p0, p1, p2;
+        zero on a missing neighbour), filled if it has F rows (mode >= 1).
     Returns +inf energies when a face is inverted or a mid-edge normal is undefined.
     """
     F = faces.shape[0]
     want_face_energy = face_energy.shape[0] == F
     want_b = b_out.shape[0] == F
+    want_face_grad = face_grad.shape[0] == F
     sigma = _SIGMA
     e_stretch = 0.0
     e_bend = 0.0
@@ -349,6 +352,9 @@ def shell_kernel(
             tri_slots[2] = 3 + i
             _add_normal_gradient(g_loc, tri_slots, Sv, ni[i], elli[i], dvi[i])
         _add_normal_gradient(g_loc, face_slots, Wv, n, ell, dvn)
+        if want_face_grad:
+            for t in range(18):
+                face_grad[f, t] = g_loc[t]
         for a in range(6):
             if a < 3 or has[a - 3]:
                 for cc in range(3):

@@ -1,0 +1,129 @@
+"""Design field of the tape-spring topology optimization (spec 5.2-5.3, eqs. 5.1, 5.9).
+
+One design variable ``xi_j`` per face of the *master half* of the design slab
+(faces whose chart centroid has ``-d L/2 <= x <= 0``); the slab ``|x| <= d L/2``
+is filled by mirror symmetry about ``x = 0`` and every face outside it has
+density 1.  Physical densities on the slab are a density filter of the design
+variables (Bruns-Tortorelli / Bourdin cone filter on the flat parameter chart,
+mirror images included, so that the filtered field is symmetric)::
+
+    rho_e = sum_j w_ej A_j xi_j / sum_j w_ej A_j,
+    w_ej  = max(0, r - |c_e - c_j|) + max(0, r - |c_e - c_j'|)
+
+with face centroids ``c`` in the chart ``(x, s)`` (mm), ``c_j'`` the mirror
+image of ``c_j`` and ``A_j`` the face areas.  The filter is a fixed sparse
+matrix ``H`` (slab faces x design variables), rows summing to one, so
+``rho = H xi`` keeps ``rho in [rho_min, 1]`` and its chain rule is exact:
+``dJ/dxi = H^T dJ/drho``.
+
+The energy interpolation is eq. 5.1: the energy density times ``rho`` (``penal
+= 1``, the default); ``penal = p`` gives the SIMP factor ``rho^p`` as an
+option.  The volume constraint (eq. 5.9, applied locally to the slab) is
+``g_V = sum_e A_e rho_e / A_slab - V_f <= 0``, linear in ``xi``.
+
+Radius: by default ``2 x`` the mean edge length (the filter then spans the
+face's neighbours and their neighbours, enough to suppress checkerboards and
+mesh-scale struts while keeping the ~3-5 mm features of spec Fig. 5.1 on the
+meshes used here, h = 0.6-2 mm).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from ..mesh.shell_mesh import ShellMesh
+
+
+class DesignField:
+    """Mirror-symmetric, filtered density on the central slab ``|x| <= d L/2`` of a chart-carrying mesh.
+
+    Parameters
+    ----------
+    mesh : ShellMesh with ``chart`` (x along the length, s across, mm), x in [-L/2, L/2].
+    d : design-region half length as a fraction of L/2 (spec d in {0.25, 0.5, 0.75, 1}).
+    radius : filter radius in chart units (mm); default ``2 * mesh.mean_edge_length()``.
+    rho_min : lower bound of the design variables.
+    penal : interpolation exponent p (energy factor rho^p); spec eq. 5.1 is p = 1.
+    """
+
+    def __init__(self, mesh: ShellMesh, d: float, radius: float | None = None, rho_min: float = 1e-2,
+                 penal: float = 1.0):
+        if mesh.chart is None:
+            raise ValueError("the design field needs a mesh with a flat chart (mesh.chart)")
+        if not 0.0 < d <= 1.0:
+            raise ValueError(f"design-region fraction d must be in (0, 1]; got {d}")
+        if not 0.0 < rho_min < 1.0:
+            raise ValueError(f"rho_min must be in (0, 1); got {rho_min}")
+        self.mesh, self.d, self.rho_min, self.penal = mesh, float(d), float(rho_min), float(penal)
+        self.radius = 2.0 * mesh.mean_edge_length() if radius is None else float(radius)
+        centroids = mesh.chart[mesh.faces].mean(axis=1)
+        half_length = 0.5 * (mesh.chart[:, 0].max() - mesh.chart[:, 0].min())
+        x_mid = 0.5 * (mesh.chart[:, 0].max() + mesh.chart[:, 0].min())
+        cx = centroids[:, 0] - x_mid
+        areas = mesh.face_areas()
+        tol = 1e-9 * half_length
+        self.slab = np.nonzero(np.abs(cx) <= self.d * half_length + tol)[0]  # faces of the design slab
+        master = self.slab[cx[self.slab] <= tol]
+        self.master = master  # faces carrying the design variables
+        self.face_area = areas
+        self.slab_area = float(areas[self.slab].sum())
+        c_slab = centroids[self.slab].copy()
+        c_slab[:, 0] -= x_mid
+        c_master = centroids[master].copy()
+        c_master[:, 0] -= x_mid
+        mirrored = c_master * np.array([-1.0, 1.0])
+        tree = cKDTree(c_slab)
+        blocks = []
+        for images in (c_master, mirrored):
+            dist = tree.sparse_distance_matrix(cKDTree(images), self.radius, output_type="coo_matrix")
+            w = np.maximum(0.0, self.radius - dist.data) * areas[master][dist.col]
+            blocks.append(sp.csr_matrix((w, (dist.row, dist.col)), shape=(len(self.slab), len(master))))
+        W = (blocks[0] + blocks[1]).tocsr()
+        rows = np.asarray(W.sum(axis=1)).ravel()
+        if np.any(rows <= 0):
+            raise ValueError("filter radius too small: some slab face has no design variable within it")
+        self.H = sp.diags(1.0 / rows) @ W
+        self.HT = self.H.T.tocsr()
+        self._vol_grad = self.HT @ (areas[self.slab] / self.slab_area)
+
+    @property
+    def n(self) -> int:
+        """Number of design variables."""
+        return len(self.master)
+
+    def initial(self, volume_fraction: float) -> np.ndarray:
+        """Uniform design at the volume bound (feasible start)."""
+        return np.full(self.n, float(np.clip(volume_fraction, self.rho_min, 1.0)))
+
+    def densities(self, xi: np.ndarray) -> np.ndarray:
+        """(F,) physical (filtered) densities: ``H xi`` on the slab, 1 elsewhere."""
+        rho = np.ones(self.mesh.n_faces)
+        rho[self.slab] = self.H @ np.asarray(xi, dtype=np.float64)
+        return rho
+
+    def energy_factor(self, rho: np.ndarray) -> np.ndarray:
+        """(F,) factor of the energy density, ``rho^p`` (eq. 5.1 for p = 1)."""
+        return rho if self.penal == 1.0 else rho**self.penal
+
+    def energy_factor_log_derivative(self, rho: np.ndarray) -> np.ndarray:
+        """(F,) ``d ln(rho^p) / d rho = p / rho``: turns a weighted face quantity into its rho-derivative."""
+        return self.penal / rho
+
+    def pull_back(self, dJ_drho: np.ndarray) -> np.ndarray:
+        """Chain rule through the filter: (F,) ``dJ/drho`` -> (n,) ``dJ/dxi``."""
+        return self.HT @ np.asarray(dJ_drho)[self.slab]
+
+    def volume(self, xi: np.ndarray) -> float:
+        """Slab volume fraction ``sum_e A_e rho_e / A_slab``."""
+        return float(self.face_area[self.slab] @ (self.H @ xi)) / self.slab_area
+
+    def volume_gradient(self) -> np.ndarray:
+        """(n,) gradient of ``volume`` (constant: the volume is linear in xi)."""
+        return self._vol_grad.copy()
+
+    def total_volume_fraction(self, xi: np.ndarray) -> float:
+        """Material fraction of the whole strip (spec ``V_f d + (1 - d)`` at the bound)."""
+        rho = self.densities(xi)
+        return float(self.face_area @ rho) / float(self.face_area.sum())

@@ -1,0 +1,211 @@
+"""MMA driver (nlopt's CCSA family: ``LD_CCSAQ`` by default, ``LD_MMA`` as an option) with a resumable record.
+
+Problem (spec eq. 5.8, scaled to O(1) for MMA)::
+
+    min  C(xi) / C_0
+    s.t. (V(xi) - V_f) / V_f        <= 0     (slab volume, eq. 5.9)
+         (P(xi) - T) / T            <= 0     (folded moment, T = |M|max^2 / 2; optional)
+         rho_min <= xi <= 1
+
+nlopt is used because it is maintained and its CCSA methods (Svanberg 2002, the
+globally convergent MMA) handle thousands of variables and several
+constraints; conservative inner iterations make each accepted step decrease
+the objective of a feasible design.  The default is ``LD_CCSAQ`` (separable
+quadratic approximations, same algorithm otherwise) rather than ``LD_MMA``:
+started from an infeasible moment bound, nlopt's ``LD_MMA`` drove the tiny
+test boom to near-void designs (C up 20x) in its inner iterations, while
+``LD_CCSAQ`` reached the bound in 7 evaluations and converged (measured on the
+test set-up of tests/test_topopt.py, bound 0.85 and 0.7 of the initial |M|).  Move limit:
+the initial step ``move`` sets MMA's initial asymptote distance (a trust
+region of half-width ``move`` in every variable), which the method then adapts.
+Stopping: the largest design change between consecutive evaluations below
+``xtol`` with all constraints met to ``feasibility_tol``, after at least
+``min_eval`` evaluations (nlopt's MMA starts with a strong conservative
+penalty, rho = 1, and takes small first steps while it adapts); or ``max_eval``
+evaluations (each evaluation solves both equilibria and both adjoints).
+
+Record: one JSON line per evaluation in ``DIR/record.jsonl`` (C, |M|, volume,
+constraint values, design change, Newton iterations, time) and, after every
+evaluation, ``DIR/state.npz`` (design, both equilibria, best feasible design so
+far), written atomically.  ``optimize`` with the same ``DIR`` resumes from
+there (MMA's asymptotes restart; the record and the evaluation budget carry on).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..checkpoint import atomic_write_bytes
+from .problem import Evaluation, StateError, TwoStateProblem
+
+
+@dataclass(frozen=True)
+class MMASettings:
+    """Optimizer settings (see module docstring)."""
+
+    max_eval: int = 120
+    algorithm: str = "LD_CCSAQ"
+    move: float = 0.1
+    xtol: float = 2e-3
+    feasibility_tol: float = 1e-3
+    inner_maxeval: int = 0
+    min_eval: int = 10
+
+
+@dataclass
+class OptimizationResult:
+    xi: np.ndarray
+    C: float
+    M: float
+    volume: float
+    feasible: bool
+    evaluations: int
+    reason: str
+    time: float
+    records: list
+    x_deployed: np.ndarray | None = None
+    x_folded: np.ndarray | None = None
+
+
+def _load_records(path: Path) -> list:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float | None = None,
+             settings: MMASettings = MMASettings(), out_dir=None, progress=print) -> OptimizationResult:
+    """Minimize deployed compliance subject to the volume and (optionally) the folded-moment bound.
+
+    Parameters
+    ----------
+    problem : TwoStateProblem (its equilibria are reused as warm starts).
+    volume_fraction : V_f of the design slab.
+    moment_max : |M|max (N mm) or None (unconstrained).
+    settings : MMASettings.
+    out_dir : folder of the record and state (resumes from it when present); None keeps nothing.
+    progress : callable(str) for one line per evaluation (None: silent).
+    """
+    import nlopt  # optional dependency (extra [topopt])
+
+    design = problem.design
+    out = None if out_dir is None else Path(out_dir)
+    records: list = []
+    xi0 = design.initial(volume_fraction)
+    best = None  # (C, xi, x1, x2, M, V)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        records = _load_records(out / "record.jsonl")
+        state = out / "state.npz"
+        if state.exists() and records:
+            with np.load(state) as f:
+                xi0 = f["xi"]
+                problem.x1, problem.x2 = f["x_deployed"], f["x_folded"]
+                if "best_xi" in f.files:
+                    best = (float(f["best_C"]), f["best_xi"], f["best_x1"], f["best_x2"], float(f["best_M"]),
+                            float(f["best_V"]))
+    T = None if moment_max is None else 0.5 * moment_max**2
+    t_start = time.perf_counter()
+    elapsed0 = records[-1]["time"] if records else 0.0
+    C0 = records[0]["C"] if records else None
+    cache: dict = {}
+    last = {"xi": None if not records else xi0.copy()}
+    stop = {"reason": None}
+
+    def evaluate(xi) -> Evaluation:
+        key = xi.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = problem.evaluate(xi)
+            _record(xi, cache[key])
+        return cache[key]
+
+    def _record(xi, ev: Evaluation):
+        nonlocal C0, best
+        C0 = ev.C if C0 is None else C0
+        g_v = (ev.volume - volume_fraction) / volume_fraction
+        g_m = None if T is None else (ev.P - T) / T
+        change = float(np.abs(xi - last["xi"]).max()) if last["xi"] is not None else float("nan")
+        last["xi"] = xi.copy()
+        feasible = g_v <= settings.feasibility_tol and (g_m is None or g_m <= settings.feasibility_tol)
+        rec = dict(eval=len(records) + 1, C=ev.C, M=ev.moment, volume=ev.volume, g_volume=g_v, g_moment=g_m,
+                   change=change, feasible=bool(feasible), newton=list(ev.newton), refolded=ev.refolded,
+                   eval_time=ev.time, time=elapsed0 + time.perf_counter() - t_start)
+        records.append(rec)
+        if feasible and (best is None or ev.C < best[0]):
+            best = (ev.C, xi.copy(), problem.x1.copy(), problem.x2.copy(), ev.moment, ev.volume)
+        if out is not None:
+            with open(out / "record.jsonl", "a") as handle:
+                handle.write(json.dumps(rec) + "\n")
+            arrays = dict(xi=xi, x_deployed=problem.x1, x_folded=problem.x2)
+            if best is not None:
+                arrays.update(best_C=best[0], best_xi=best[1], best_x1=best[2], best_x2=best[3], best_M=best[4],
+                              best_V=best[5])
+            buf = io.BytesIO()
+            np.savez(buf, **arrays)
+            atomic_write_bytes(out / "state.npz", buf.getvalue())
+        if progress is not None:
+            gm = "" if g_m is None else f", g_M {g_m:+.3e}"
+            progress(f"  eval {rec['eval']:4d}: C {ev.C:.5f} mJ, |M| {ev.moment:7.3f} N mm, V {ev.volume:.4f} "
+                     f"(g_V {g_v:+.2e}{gm}), change {change:.3e}, newton {ev.newton}, {ev.time:.1f} s")
+        if feasible and change < settings.xtol and len(records) >= settings.min_eval:
+            stop["reason"] = f"design change {change:.2e} < xtol {settings.xtol:g} and constraints met"
+        elif len(records) >= settings.max_eval:
+            stop["reason"] = f"evaluation budget ({settings.max_eval}) spent"
+
+    remaining = settings.max_eval - len(records)
+    if remaining > 0 and not (records and records[-1]["feasible"] and records[-1]["change"] < settings.xtol):
+        opt = nlopt.opt(getattr(nlopt, settings.algorithm), design.n)
+        opt.set_lower_bounds(np.full(design.n, design.rho_min))
+        opt.set_upper_bounds(np.ones(design.n))
+        opt.set_initial_step(settings.move)
+        opt.set_param("inner_maxeval", settings.inner_maxeval)
+        opt.set_maxeval(remaining)
+
+        def objective(xi, grad):
+            if stop["reason"] is not None:
+                raise nlopt.ForcedStop
+            ev = evaluate(xi)
+            if grad.size:
+                grad[:] = ev.dC / C0
+            return ev.C / C0
+
+        def volume_constraint(xi, grad):
+            ev = evaluate(xi)
+            if grad.size:
+                grad[:] = ev.dV / volume_fraction
+            return (ev.volume - volume_fraction) / volume_fraction
+
+        def moment_constraint(xi, grad):
+            ev = evaluate(xi)
+            if grad.size:
+                grad[:] = ev.dP / T
+            return (ev.P - T) / T
+
+        opt.set_min_objective(objective)
+        opt.add_inequality_constraint(volume_constraint, 1e-8)
+        if T is not None:
+            opt.add_inequality_constraint(moment_constraint, 1e-8)
+        try:
+            opt.optimize(np.clip(xi0, design.rho_min, 1.0))
+            stop["reason"] = stop["reason"] or f"nlopt stopped (code {opt.last_optimize_result()})"
+        except nlopt.ForcedStop:
+            pass
+        except (StateError, RuntimeError) as err:
+            stop["reason"] = f"stopped: {err}"
+    reason = stop["reason"] or "already converged (resumed record)"
+    elapsed = elapsed0 + time.perf_counter() - t_start
+    if best is not None:
+        C, xi, x1, x2, M, V = best
+        return OptimizationResult(xi, C, M, V, True, len(records), reason, elapsed, records, x1, x2)
+    rec = records[-1] if records else dict(C=np.nan, M=np.nan, volume=np.nan)
+    xi = last["xi"] if last["xi"] is not None else xi0
+    return OptimizationResult(xi, rec["C"], rec["M"], rec["volume"], False, len(records), reason, elapsed,
+                              records, problem.x1, problem.x2)
+

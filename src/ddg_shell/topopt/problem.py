@@ -1,0 +1,167 @@
+"""Two equilibria per design and the adjoint sensitivities through both (spec 5.2, eqs. 5.1-5.10).
+
+For physical densities ``rho`` (``DesignField``) the shell energy is
+``U(r, rho) = sum_e rho_e^p U_e(r)``.  Each state ``n`` solves the reduced
+equilibrium ``P_n^T (grad U - f_n) = 0`` on its constraint map ``r = r0_n + P_n q``
+(Newton, warm-started from the previous design's equilibrium).
+
+Sensitivities (``K_n = P_n^T H P_n``, the reduced Hessian at equilibrium;
+``d(grad U)/d rho_e = (p / rho_e) g_e`` with ``g_e`` face e's gradient
+contribution):
+
+* compliance ``C = f . (r1 - R)``: ``K_1 lam = P_1^T f``,
+  ``dC/drho_e = -(p/rho_e) (P_1 lam) . g_e``;
+* folded moment ``M = sum_{i in left block} (r_i - c) x grad_i U`` and
+  ``P = |M|^2 / 2``: with ``a_i = M x (r_i - c)`` on the block (``dP = a . d grad U``),
+  ``K_2 mu = P_2^T H a``, ``dP/drho_e = (p/rho_e) (a - P_2 mu) . g_e``.
+
+Both per-face contractions are ``ShellEnergy.face_directional_derivatives``;
+the chain rule to the design variables is ``DesignField.pull_back``.  One
+linear solve per state and design.  Finite-difference checks: tests/test_topopt.py.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..constraints import ConstraintMap
+from ..solvers.continuation import continuation
+from ..solvers.linear import get_linear_solver
+from ..solvers.newton import solve
+from .design import DesignField
+from .tape import TapeBoom
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass
+class Evaluation:
+    """Responses of one design (mJ, N mm) and their gradients with respect to the design variables."""
+
+    C: float
+    M: np.ndarray
+    P: float
+    volume: float
+    dC: np.ndarray | None = None
+    dP: np.ndarray | None = None
+    dV: np.ndarray | None = None
+    newton: tuple = (0, 0)
+    refolded: bool = False
+    time: float = 0.0
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def moment(self) -> float:
+        """|M| (N mm)."""
+        return float(np.linalg.norm(self.M))
+
+
+class StateError(RuntimeError):
+    """An equilibrium could not be found for a design."""
+
+
+class TwoStateProblem:
+    """Deployed and folded equilibria of a ``TapeBoom`` for designs of a ``DesignField``.
+
+    Parameters
+    ----------
+    boom, design : the structure and its design field (same mesh).
+    fold_step_deg : first step of the fold continuation (deg per end); it grows to 5 deg
+        after three successes, halves on failure (floor 0.01 deg).
+    newton : keyword arguments for ``solve`` (e.g. ``rtol``, ``max_iter``).
+    verbose : print progress of the fold continuation.
+    """
+
+    def __init__(self, boom: TapeBoom, design: DesignField, fold_step_deg: float = 1.0, newton=None,
+                 verbose: bool = False):
+        if design.mesh is not boom.mesh:
+            raise ValueError("design field and boom must share one mesh")
+        self.boom, self.design = boom, design
+        self.fold_step = math.radians(fold_step_deg)
+        self.newton = dict(max_iter=60, linear_solver=get_linear_solver(None))
+        self.newton.update(newton or {})
+        self.linear = get_linear_solver(None)
+        self.verbose = verbose
+        n = boom.mesh.n_vertices
+        self.cmap1 = ConstraintMap(n, boom.deployed_constraints)
+        self.cmap2 = ConstraintMap(n, boom.folded_constraints)
+        self.x1: np.ndarray | None = None
+        self.x2: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ states
+    def _apply(self, xi) -> np.ndarray:
+        rho = self.design.densities(xi)
+        self.boom.set_energy_factor(self.design.energy_factor(rho))
+        return rho
+
+    def fold_from_flat(self):
+        """Rotation continuation of the folded state from the flat reference (current design)."""
+        boom = self.boom
+        run = continuation(boom.set_fold_angle, boom.shell, self.cmap2, 0.0, math.radians(boom.geometry.fold_deg),
+                           self.fold_step, max_step=math.radians(5.0), min_step=math.radians(0.01),
+                           stations=False, keep_states=False, solve_options=self.newton, verbose=self.verbose)
+        if not run.completed:
+            raise StateError(f"fold continuation stopped: {run.reason}")
+        boom.set_fold_angle(math.radians(boom.geometry.fold_deg))
+        self.x2 = run.final_state
+        return run
+
+    def solve_states(self, xi):
+        """Equilibria of both states for design ``xi`` (warm starts); returns (deployed, folded) results."""
+        self._apply(xi)
+        boom = self.boom
+        res1 = solve(boom.deployed_forms, self.cmap1, x_init=self.x1, **self.newton)
+        if not res1.converged:
+            raise StateError(f"deployed state: {res1.reason}")
+        self.x1 = res1.x
+        refolded = False
+        if self.x2 is None:
+            self.fold_from_flat()
+            refolded = True
+        boom.set_fold_angle(math.radians(boom.geometry.fold_deg))
+        res2 = solve(boom.shell, self.cmap2, x_init=self.x2, **self.newton)
+        if not res2.converged:
+            _log.info("folded state lost from the warm start (%s); refolding from flat", res2.reason)
+            self.fold_from_flat()
+            refolded = True
+            res2 = solve(boom.shell, self.cmap2, x_init=self.x2, **self.newton)
+            if not res2.converged:
+                raise StateError(f"folded state: {res2.reason}")
+        self.x2 = res2.x
+        return res1, res2, refolded
+
+    # ------------------------------------------------------------------ responses
+    def evaluate(self, xi, gradients: bool = True) -> Evaluation:
+        """C, M, P, volume of design ``xi`` and (optionally) their gradients."""
+        t0 = time.perf_counter()
+        xi = np.asarray(xi, dtype=np.float64)
+        res1, res2, refolded = self.solve_states(xi)
+        t_states = time.perf_counter() - t0
+        boom, design = self.boom, self.design
+        M = boom.fold_moment(res2.x, res2.gradient)
+        ev = Evaluation(C=boom.compliance(res1.x), M=M, P=0.5 * float(M @ M), volume=design.volume(xi),
+                        newton=(res1.iterations, res2.iterations), refolded=refolded)
+        if gradients:
+            rho = design.densities(xi)
+            log_d = design.energy_factor_log_derivative(rho)
+            shell, N = boom.shell, boom.mesh.n_vertices
+            # deployed: compliance adjoint
+            K1 = self.cmap1.reduce_matrix(shell.hessian(res1.x))
+            lam, _ = self.linear.solve(K1, self.cmap1.reduce_vector(boom.load.forces))
+            v1 = -(self.cmap1.P @ lam).reshape(N, 3)
+            ev.dC = design.pull_back(log_d * shell.face_directional_derivatives(res1.x, v1))
+            # folded: moment adjoint
+            H2 = shell.hessian(res2.x)
+            a = boom.moment_adjoint_source(res2.x, M)
+            mu, _ = self.linear.solve(self.cmap2.reduce_matrix(H2), self.cmap2.reduce_vector(H2 @ a.ravel()))
+            v2 = a - (self.cmap2.P @ mu).reshape(N, 3)
+            ev.dP = design.pull_back(log_d * shell.face_directional_derivatives(res2.x, v2))
+            ev.dV = design.volume_gradient()
+        ev.time = time.perf_counter() - t0
+        ev.timings = dict(states=t_states, adjoint=ev.time - t_states)
+        return ev

@@ -1,0 +1,105 @@
+"""Topology optimization (spec chapter 5): filter, volume, both adjoints through the nonlinear
+equilibria against finite differences of the full solve, and one short MMA run.
+
+Tiny set-up: a 60 mm tape (h = 4 mm, ~115 vertices), folded to 20 deg per end
+(a nonlinear state before the snap; the full 90 deg fold needs the long tape).
+Tolerance of the adjoints: relative error < 1e-5 along random directions
+(central differences, step 1e-4, both states re-solved from the base equilibria).
+"""
+
+import numpy as np
+import pytest
+
+from ddg_shell.topopt import DesignField, TapeBoom, TapeGeometry, TwoStateProblem
+
+GEOMETRY = TapeGeometry(L=60.0, fold_deg=20.0)
+
+
+@pytest.fixture(scope="module")
+def boom():
+    return TapeBoom(GEOMETRY, h=4.0)
+
+
+def _relative(fd, exact):
+    return abs(fd - exact) / abs(fd)
+
+
+def test_filter_rows_symmetry_and_chain_rule(boom):
+    design = DesignField(boom.mesh, d=0.5, rho_min=0.01)
+    assert np.allclose(np.asarray(design.H.sum(axis=1)).ravel(), 1.0)
+    rng = np.random.default_rng(1)
+    xi = rng.uniform(0.01, 1.0, design.n)
+    rho = design.densities(xi)
+    assert rho.min() >= 0.01 - 1e-12 and rho.max() <= 1.0 + 1e-12
+    outside = np.setdiff1d(np.arange(boom.mesh.n_faces), design.slab)
+    assert np.all(rho[outside] == 1.0)
+    # mirror symmetry: a face and the face nearest to its mirror image carry about the same density
+    c = boom.mesh.chart[boom.mesh.faces].mean(axis=1)[design.slab]
+    from scipy.spatial import cKDTree
+    _, partner = cKDTree(c).query(c * [-1.0, 1.0])
+    spacing = boom.mesh.mean_edge_length()
+    close = np.linalg.norm(c[partner] - c * [-1.0, 1.0], axis=1) < 0.05 * spacing
+    assert close.sum() > 0.3 * len(c)
+    assert np.abs(rho[design.slab][close] - rho[design.slab][partner[close]]).max() < 0.05
+    # chain rule of a quadratic functional of rho
+    w = rng.standard_normal(boom.mesh.n_faces)
+    J = lambda z: 0.5 * np.sum(w * design.densities(z) ** 2)
+    grad = design.pull_back(w * rho)
+    v = rng.standard_normal(design.n)
+    eps = 1e-6
+    fd = (J(xi + eps * v) - J(xi - eps * v)) / (2 * eps)
+    assert _relative(fd, grad @ v) < 1e-8
+
+
+def test_volume_gradient(boom):
+    design = DesignField(boom.mesh, d=0.75)
+    rng = np.random.default_rng(2)
+    xi = rng.uniform(0.1, 1.0, design.n)
+    v = rng.standard_normal(design.n)
+    fd = (design.volume(xi + 1e-6 * v) - design.volume(xi - 1e-6 * v)) / 2e-6
+    assert _relative(fd, design.volume_gradient() @ v) < 1e-8
+    assert design.volume(design.initial(0.8)) == pytest.approx(0.8, rel=1e-12)
+
+
+@pytest.mark.parametrize("penal", [1.0, 3.0])
+def test_adjoint_sensitivities_match_finite_differences(boom, penal):
+    design = DesignField(boom.mesh, d=0.75, rho_min=0.01, penal=penal)
+    problem = TwoStateProblem(boom, design)
+    rng = np.random.default_rng(0)
+    xi = rng.uniform(0.4, 1.0, design.n)
+    ev = problem.evaluate(xi)
+    assert ev.moment > 0 and ev.C > 0
+    x1, x2 = problem.x1.copy(), problem.x2.copy()
+    eps = 1e-4
+    for _ in range(3):
+        v = rng.standard_normal(design.n)
+        vals = []
+        for sign in (1.0, -1.0):
+            problem.x1, problem.x2 = x1.copy(), x2.copy()
+            e = problem.evaluate(xi + sign * eps * v, gradients=False)
+            vals.append((e.C, e.P))
+        fd_C = (vals[0][0] - vals[1][0]) / (2 * eps)
+        fd_P = (vals[0][1] - vals[1][1]) / (2 * eps)
+        assert _relative(fd_C, ev.dC @ v) < 1e-5
+        assert _relative(fd_P, ev.dP @ v) < 1e-5
+
+
+def test_short_optimization_decreases_compliance_and_meets_the_moment_bound(boom, tmp_path):
+    from ddg_shell.topopt.mma import MMASettings, optimize
+
+    design = DesignField(boom.mesh, d=1.0)
+    problem = TwoStateProblem(boom, design)
+    start = problem.evaluate(design.initial(0.7), gradients=False)
+    bound = 0.7 * start.moment
+    settings = MMASettings(max_eval=25)
+    result = optimize(problem, 0.7, bound, settings, out_dir=tmp_path, progress=None)
+    assert result.feasible
+    assert result.C < 0.99 * start.C
+    assert result.M <= bound * (1 + 1e-3)
+    assert result.volume <= 0.7 * (1 + 1e-3)
+    # the record resumes: a second call with a larger budget continues the same record
+    more = optimize(TwoStateProblem(boom, design), 0.7, bound, MMASettings(max_eval=28), out_dir=tmp_path,
+                    progress=None)
+    assert 25 < more.evaluations <= 28 and len(more.records) == more.evaluations
+    assert len((tmp_path / "record.jsonl").read_text().splitlines()) == more.evaluations
+    assert more.C <= result.C * (1 + 1e-12)
