@@ -9,7 +9,7 @@ import pytest
 import ddg_shell as ds
 from ddg_shell.cli import main
 from ddg_shell.post import Check, SuiteResult, write_state
-from ddg_shell.post.index import index_rows, summary_line, write_index
+from ddg_shell.post.index import collect, index_rows, summary_line, write_index
 from ddg_shell.post.view import render_vtu
 
 
@@ -72,8 +72,12 @@ def test_index_rows_and_verdicts(tmp_path):
     assert rows[0]["suite"] == "[ch2](ch2/report.md)"
     assert rows[1]["rel_error"] is None and rows[1]["verdict"] == "**FAIL**"
     assert summary_line([result]) == "1 pass, 1 fail, 1 not run"
-    text = write_index(tmp_path, [result], "quick", 12.0)
+    text = write_index(tmp_path, [result], {"ch2": "quick"}, 12.0)
     assert (tmp_path / "index.md").read_text() == text
+    (tmp_path / "ch2").mkdir()
+    result.save(tmp_path / "ch2" / "result.json", "quick")
+    again, levels = collect(tmp_path, ["ch2", "ch3"])
+    assert levels == {"ch2": "quick"} and again[0].checks == checks and write_index(tmp_path, again, levels, 12.0) == text
     assert "| [ch2](ch2/report.md) | cantilever | w/w_ref within 1 % | 0.95 % | +0.95% | 248 vertices | 0.4 | PASS |" \
         in text
 

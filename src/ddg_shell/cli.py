@@ -58,7 +58,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from .post.index import write_index
+    from .post.index import collect, write_index
 
     level = "quick" if args.quick else args.level
     available = [name for name, suite in SUITES.items() if (_validation_dir() / suite.module).exists()]
@@ -66,24 +66,24 @@ def _cmd_validate(args) -> int:
     for name in names:
         if name not in SUITES:
             raise SystemExit(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
+    out = Path(args.out)
     estimate = sum(getattr(SUITES[n], f"{level}_s") for n in names)
     print(f"== ddg-shell validate: {', '.join(names)} at level {level}, roughly {_duration(estimate)} on 2 cores; "
-          f"reports in {Path(args.out)}")
-    t_start, results = time.perf_counter(), []
+          f"reports in {out}")
+    t_start, ok = time.perf_counter(), True
     for k, name in enumerate(names, 1):
         t0 = time.perf_counter()
-        print(f"== [{k}/{len(names)}] {name} (level {level}) -> {Path(args.out) / name}", flush=True)
-        result = _load_suite(name).run(level=level, out_dir=Path(args.out))
+        print(f"== [{k}/{len(names)}] {name} (level {level}) -> {out / name}", flush=True)
+        result = _load_suite(name).run(level=level, out_dir=out)
         for check in result.checks:
             print(f"   {check.verdict:7s} {name}: {check.name}: {check.measured}", flush=True)
         print(f"== {name}: {'PASS' if result else 'FAIL'} in {time.perf_counter() - t0:.1f} s", flush=True)
-        results.append(result)
-        write_index(Path(args.out), results, level, time.perf_counter() - t_start)  # readable while it runs
+        result.save(out / name / "result.json", level)
+        ok &= bool(result)
+        write_index(out, *collect(out, SUITES), time.perf_counter() - t_start)  # readable while it runs
     total = time.perf_counter() - t_start
-    write_index(Path(args.out), results, level, total)
-    ok = all(results)
-    print(f"== total {total:.0f} s: {'all suites pass' if ok else 'SOME CHECKS FAILED'}; "
-          f"summary in {Path(args.out) / 'index.md'}")
+    write_index(out, *collect(out, SUITES), total if args.suite in (None, "all") else None)
+    print(f"== total {total:.0f} s: {'all suites pass' if ok else 'SOME CHECKS FAILED'}; summary in {out / 'index.md'}")
     return 0 if ok else 1
 
 

@@ -2,7 +2,9 @@
 
 Each row shows the suite (linked to its report), the case, the reference
 (the acceptance criterion), our measured value, the relative error where the
-check carries numbers, the mesh, the case's run time and the verdict.
+check carries numbers, the mesh, the case's run time and the verdict.  Every
+suite run saves ``DIR/<suite>/result.json``; the index is rebuilt from all
+of them, so re-running one suite keeps the others' rows.
 """
 
 from __future__ import annotations
@@ -36,18 +38,35 @@ def summary_line(results: list[SuiteResult]) -> str:
     return f"{counts['PASS']} pass, {counts['FAIL']} fail, {counts['not run']} not run"
 
 
-def write_index(root: Path, results: list[SuiteResult], level: str, total_s: float) -> str:
-    """Write ``root/index.md`` for ``results`` of a run at ``level`` that took ``total_s`` seconds; return the text."""
+def collect(root: Path, order) -> tuple[list[SuiteResult], dict]:
+    """The suite results saved under ``root`` (``root/<suite>/result.json``), in ``order``, and their levels."""
+    results, levels = [], {}
+    for name in order:
+        path = Path(root) / name / "result.json"
+        if path.exists():
+            result, levels[name] = SuiteResult.load(path)
+            results.append(result)
+    return results, levels
+
+
+def write_index(root: Path, results: list[SuiteResult], levels: dict, total_s: float | None = None) -> str:
+    """Write ``root/index.md`` for ``results`` (``levels``: suite name -> level it ran at); return the text.
+
+    ``total_s``: wall time of the run that wrote the index (None: only the suites' own times are shown).
+    """
     root = Path(root)
+    rel = {r.name: Path(os.path.relpath(r.report, root)).as_posix() for r in results}
     suites = markdown_table(
-        [dict(suite=r.name, verdict="PASS" if r else "**FAIL**", checks=len(r.checks), seconds=r.seconds,
-              report=f"[{Path(os.path.relpath(r.report, root)).as_posix()}]"
-                     f"({Path(os.path.relpath(r.report, root)).as_posix()})") for r in results],
-        [Column("suite", "suite"), Column("verdict", "verdict"), Column("checks", "checks"),
+        [dict(suite=r.name, level=levels.get(r.name, "?"), verdict="PASS" if r else "**FAIL**", checks=len(r.checks),
+              seconds=r.seconds, report=f"[{rel[r.name]}]({rel[r.name]})") for r in results],
+        [Column("suite", "suite"), Column("level", "level"), Column("verdict", "verdict"), Column("checks", "checks"),
          Column("seconds", "run time [s]", ".0f"), Column("report", "report")])
+    kinds = sorted(set(levels.get(r.name, "?") for r in results))
+    timing = f"Total run time {total_s:.0f} s" if total_s is not None else \
+        f"Suite run times add up to {sum(r.seconds for r in results):.0f} s"
     text = "\n".join([
-        f"# ddg_shell validation (level `{level}`)", "",
-        f"Total run time {total_s:.0f} s; {summary_line(results)}. "
+        f"# ddg_shell validation (level {', '.join(f'`{k}`' for k in kinds)})", "",
+        f"{timing}; {summary_line(results)}. "
         "A verdict compares the measured value with the acceptance bound of the chapter's issue; "
         "'not run' means the level does not include the mesh or case the check needs.", "",
         suites, "", "## Every case", "", markdown_table(index_rows(results, root), INDEX_COLUMNS), ""])

@@ -8,6 +8,7 @@ values; CSV gets every value at full precision so the figures can be re-read.
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,6 +74,19 @@ class SuiteResult:
 
     def __bool__(self) -> bool:
         return self.passed
+
+    def save(self, path, level: str) -> None:
+        """Write this result (and the ``level`` it ran at) as JSON, so a summary index can be rebuilt later."""
+        data = dict(name=self.name, level=level, seconds=self.seconds, report=str(self.report),
+                    checks=[{k: _plain(v) for k, v in vars(c).items()} for c in self.checks])
+        Path(path).write_text(json.dumps(data, indent=1))
+
+    @classmethod
+    def load(cls, path) -> tuple["SuiteResult", str]:
+        """The result saved by ``save`` and its level."""
+        data = json.loads(Path(path).read_text())
+        checks = [Check(**c) for c in data["checks"]]
+        return cls(data["name"], checks, data["seconds"], Path(data["report"])), data["level"]
 
 
 def format_value(value, fmt: str = "") -> str:
