@@ -19,7 +19,10 @@ test set-up of tests/test_topopt.py, bound 0.85 and 0.7 of the initial |M|).  Mo
 the initial step ``move`` sets MMA's initial asymptote distance (a trust
 region of half-width ``move`` in every variable), which the method then adapts.
 Stopping: the largest design change between consecutive evaluations below
-``xtol`` with all constraints met to ``feasibility_tol``, after at least
+``xtol`` with all constraints met to ``feasibility_tol``; or the best feasible
+compliance improving by less than ``ftol`` (relative) over the last ``window``
+evaluations (CCSA's inner iterations keep probing the design long after C
+has settled, so the design change alone rarely falls below ``xtol``); both after at least
 ``min_eval`` evaluations (nlopt's MMA starts with a strong conservative
 penalty, rho = 1, and takes small first steps while it adapts); or ``max_eval``
 evaluations (each evaluation solves both equilibria and both adjoints).
@@ -56,6 +59,8 @@ class MMASettings:
     feasibility_tol: float = 1e-3
     inner_maxeval: int = 0
     min_eval: int = 10
+    ftol: float = 2e-4
+    window: int = 10
 
 
 @dataclass
@@ -71,6 +76,18 @@ class OptimizationResult:
     records: list
     x_deployed: np.ndarray | None = None
     x_folded: np.ndarray | None = None
+
+
+def _stalled(records: list, settings: MMASettings) -> bool:
+    """Best feasible C of the last ``window`` evaluations within ``ftol`` of the best before them."""
+    if len(records) < settings.min_eval + settings.window:
+        return False
+    feasible = [(i, r["C"]) for i, r in enumerate(records) if r["feasible"]]
+    before = [c for i, c in feasible if i < len(records) - settings.window]
+    if not before:
+        return False
+    recent = [c for i, c in feasible if i >= len(records) - settings.window]
+    return min(before) - min(recent + [np.inf]) < settings.ftol * min(before)
 
 
 def _load_records(path: Path) -> list:
@@ -154,8 +171,12 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             gm = "" if g_m is None else f", g_M {g_m:+.3e}"
             progress(f"  eval {rec['eval']:4d}: C {ev.C:.5f} mJ, |M| {ev.moment:7.3f} N mm, V {ev.volume:.4f} "
                      f"(g_V {g_v:+.2e}{gm}), change {change:.3e}, newton {ev.newton}, {ev.time:.1f} s")
+        stall = _stalled(records, settings)
         if feasible and change < settings.xtol and len(records) >= settings.min_eval:
             stop["reason"] = f"design change {change:.2e} < xtol {settings.xtol:g} and constraints met"
+        elif feasible and stall:
+            stop["reason"] = (f"best feasible C improved by < {settings.ftol:g} (relative) over the last "
+                              f"{settings.window} evaluations")
         elif len(records) >= settings.max_eval:
             stop["reason"] = f"evaluation budget ({settings.max_eval}) spent"
 

@@ -1,0 +1,197 @@
+"""The (V_f, d, |M|max) sweep of spec 5.4 as independent Dask tasks, resumable per cell.
+
+Each cell is one optimization (``run_cell``) writing ``ROOT/<cell id>/``:
+``record.jsonl`` and ``state.npz`` while it runs (``mma.optimize`` resumes from
+them) and ``result.json`` + ``design.npz`` when done; a cell whose
+``result.json`` exists is not run again.  ``run_sweep`` runs the unconstrained
+cells first and then the moment-constrained cells whose bound lies below the
+unconstrained baseline of their (V_f, d) (spec Table 5.2: a bound above the
+baseline is *inactive* and not run); a constrained cell whose optimizer ends
+without a design meeting the bound (or loses an equilibrium) is *infeasible*.
+
+Dask: ``dask.distributed`` on a ``LocalCluster`` (``n_workers`` processes, one
+thread each) by default, or on a running scheduler given by its address.
+Every cell starts from the folded equilibrium of the solid tape (computed once
+per mesh and stored in ``ROOT/fold_<mesh>.npz``) and refolds from flat only
+when Newton cannot reach its own folded state from there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..checkpoint import atomic_write_text
+from .design import DesignField
+from .mma import MMASettings, optimize
+from .problem import StateError, TwoStateProblem
+from .tape import TapeBoom, TapeGeometry
+
+MOMENT_TOL = 1e-3  # relative slack on |M| <= |M|max for a design to count as feasible
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """One optimization: volume fraction, design region, moment bound (None = unconstrained) and mesh."""
+
+    Vf: float
+    d: float
+    moment_max: float | None = None
+    h: float = 2.0
+    geometry: TapeGeometry = field(default_factory=TapeGeometry)
+    settings: MMASettings = field(default_factory=MMASettings)
+    radius: float | None = None
+    rho_min: float = 1e-2
+    penal: float = 1.0
+
+    @property
+    def key(self) -> str:
+        bound = "inf" if self.moment_max is None else f"{self.moment_max:g}"
+        return f"vf{self.Vf:.2f}_d{self.d:.2f}_M{bound}_h{self.h:g}"
+
+    def unconstrained(self) -> "CellSpec":
+        return replace(self, moment_max=None)
+
+
+def mesh_key(spec: CellSpec) -> str:
+    g = spec.geometry
+    return f"h{spec.h:g}_L{g.L:g}_fold{g.fold_deg:g}"
+
+
+def build(spec: CellSpec) -> TwoStateProblem:
+    """Boom, design field and two-state problem of a cell."""
+    boom = TapeBoom(spec.geometry, spec.h)
+    design = DesignField(boom.mesh, spec.d, radius=spec.radius, rho_min=spec.rho_min, penal=spec.penal)
+    return TwoStateProblem(boom, design)
+
+
+def solid_fold(spec: CellSpec, root: Path) -> Path:
+    """Folded equilibrium of the solid tape on the cell's mesh (computed once, stored under ``root``)."""
+    path = Path(root) / f"fold_{mesh_key(spec)}.npz"
+    if not path.exists():
+        problem = build(spec)
+        t0 = time.perf_counter()
+        problem.fold_from_flat()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, x=problem.x2, time=time.perf_counter() - t0)
+    return path
+
+
+def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
+    """Optimize one cell (resuming its record) and return its result dict (also ``root/<key>/result.json``)."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, str(threads))
+    out = Path(root) / spec.key
+    done = out / "result.json"
+    if done.exists():
+        return json.loads(done.read_text())
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    problem = build(spec)
+    if fold_path is not None and Path(fold_path).exists():
+        with np.load(fold_path) as f:
+            problem.x2 = f["x"]
+    lines = []
+    try:
+        res = optimize(problem, spec.Vf, spec.moment_max, spec.settings, out_dir=out, progress=lines.append)
+    except StateError as err:
+        res = None
+        reason = f"equilibrium lost: {err}"
+    result = dict(key=spec.key, Vf=spec.Vf, d=spec.d, moment_max=spec.moment_max, h=spec.h,
+                  vertices=problem.boom.mesh.n_vertices, design_variables=problem.design.n,
+                  radius=problem.design.radius)
+    if res is None:
+        result.update(status="infeasible", reason=reason, C=None, M=None, volume=None, evaluations=0)
+    else:
+        ok = res.feasible and (spec.moment_max is None or res.M <= spec.moment_max * (1 + MOMENT_TOL))
+        result.update(status="ok" if ok else "infeasible", reason=res.reason, C=res.C, M=res.M, volume=res.volume,
+                      total_volume=problem.design.total_volume_fraction(res.xi), evaluations=res.evaluations,
+                      optimizer_time=res.time)
+        np.savez_compressed(out / "design.npz", xi=res.xi, rho=problem.design.densities(res.xi),
+                            x_deployed=res.x_deployed, x_folded=res.x_folded)
+    result["time"] = time.perf_counter() - t0
+    (out / "progress.log").write_text("\n".join(lines) + "\n")
+    atomic_write_text(done, json.dumps(result, indent=1))
+    return result
+
+
+def constrained_status(spec: CellSpec, baseline: dict) -> str | None:
+    """'inactive' when the bound is not below the unconstrained baseline moment, None when the cell must run."""
+    if baseline.get("status") != "ok" or baseline.get("M") is None:
+        return None
+    return "inactive" if spec.moment_max >= baseline["M"] else None
+
+
+def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, progress=print) -> list[dict]:
+    """Run ``cells`` (CellSpecs) through Dask; returns one result dict per cell (inactive cells included).
+
+    The unconstrained baseline of every constrained cell's (V_f, d) is added
+    to the run when missing.  ``scheduler``: address of a running
+    ``dask.distributed`` scheduler; default a ``LocalCluster`` with
+    ``n_workers`` single-threaded worker processes.
+    """
+    from dask.distributed import Client, LocalCluster  # optional dependency (extra [topopt])
+
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    cells = list(cells)
+    base_specs = {}
+    for c in cells:
+        base_specs.setdefault(c.unconstrained(), None)
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        folds = {}
+        for spec in base_specs:
+            folds.setdefault(mesh_key(spec), spec)
+        fold_futures = {k: client.submit(solid_fold, s, root, pure=False) for k, s in folds.items()}
+        fold_paths = {k: f.result() for k, f in fold_futures.items()}
+        base_list = list(base_specs)
+        futures = client.map(run_cell, base_list, [root] * len(base_list),
+                             [fold_paths[mesh_key(s)] for s in base_list], pure=False)
+        baselines = {}
+        for spec, fut in zip(base_list, futures):
+            baselines[spec] = fut.result()
+            if progress:
+                r = baselines[spec]
+                progress(f"  cell {spec.key}: {r['status']}, C {r['C']}, |M| {r['M']}, {r['time']:.0f} s")
+        results = {}
+        to_run = []
+        for c in cells:
+            if c.moment_max is None:
+                results[c] = baselines[c]
+                continue
+            status = constrained_status(c, baselines[c.unconstrained()])
+            if status == "inactive":
+                results[c] = dict(key=c.key, Vf=c.Vf, d=c.d, moment_max=c.moment_max, h=c.h, status="inactive",
+                                  C=None, M=None, reason="bound above the unconstrained baseline |M|", time=0.0)
+            else:
+                to_run.append(c)
+        futures = client.map(run_cell, to_run, [root] * len(to_run), [fold_paths[mesh_key(s)] for s in to_run],
+                             pure=False)
+        for spec, fut in zip(to_run, futures):
+            results[spec] = fut.result()
+            if progress:
+                r = results[spec]
+                progress(f"  cell {spec.key}: {r['status']}, C {r['C']}, |M| {r['M']}, {r['time']:.0f} s")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return [results[c] for c in cells]
+
+
+def table_cells(Vfs, ds, bounds=(None,), **common) -> list[CellSpec]:
+    """The grid of cells ``Vf x d x bounds`` with shared settings (``h``, ``geometry``, ...)."""
+    return [CellSpec(Vf=v, d=d, moment_max=b, **common) for b in bounds for v in Vfs for d in ds]
+
