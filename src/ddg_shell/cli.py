@@ -29,6 +29,7 @@ SUITES = {
     "ch2": Suite("ch2_verification.py", 150, 3600),
     "ch3": Suite("ch3_photoactive.py", 400, 5400),
     "ch4": Suite("ch4_tape_spring.py", 420, 4500),
+    "ch5": Suite("ch5_topopt.py", 300, 30000),
     "ch6": Suite("ch6_neb.py", 300, 3600),
     "stability": Suite("stability.py", 60, 900),
 }

@@ -1,7 +1,7 @@
 """The (V_f, d, |M|max) sweep of spec 5.4 as independent Dask tasks, resumable per cell.
 
 Each cell is one optimization (``run_cell``) writing ``ROOT/<cell id>/``:
-``record.jsonl`` and ``state.npz`` while it runs (``mma.optimize`` resumes from
+``record.jsonl``, ``state.npz`` and ``progress.log`` while it runs (``mma.optimize`` resumes from
 them) and ``result.json`` + ``design.npz`` when done; a cell whose
 ``result.json`` exists is not run again.  ``run_sweep`` runs the unconstrained
 cells first and then the moment-constrained cells whose bound lies below the
@@ -96,9 +96,14 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
     if fold_path is not None and Path(fold_path).exists():
         with np.load(fold_path) as f:
             problem.x2 = f["x"]
-    lines = []
+    log = out / "progress.log"
+
+    def progress(line: str) -> None:
+        with open(log, "a") as handle:
+            handle.write(line + "\n")
+
     try:
-        res = optimize(problem, spec.Vf, spec.moment_max, spec.settings, out_dir=out, progress=lines.append)
+        res = optimize(problem, spec.Vf, spec.moment_max, spec.settings, out_dir=out, progress=progress)
     except StateError as err:
         res = None
         reason = f"equilibrium lost: {err}"
@@ -115,7 +120,6 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
         np.savez_compressed(out / "design.npz", xi=res.xi, rho=problem.design.densities(res.xi),
                             x_deployed=res.x_deployed, x_folded=res.x_folded)
     result["time"] = time.perf_counter() - t0
-    (out / "progress.log").write_text("\n".join(lines) + "\n")
     atomic_write_text(done, json.dumps(result, indent=1))
     return result
 
@@ -127,13 +131,22 @@ def constrained_status(spec: CellSpec, baseline: dict) -> str | None:
     return "inactive" if spec.moment_max >= baseline["M"] else None
 
 
-def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, progress=print) -> list[dict]:
+def _report(progress, r: dict) -> None:
+    if progress:
+        progress(f"  cell {r['key']}: {r['status']}, C {r.get('C')}, |M| {r.get('M')}, {r.get('time', 0):.0f} s")
+
+
+def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, progress=print,
+              eager: bool = False) -> list[dict]:
     """Run ``cells`` (CellSpecs) through Dask; returns one result dict per cell (inactive cells included).
 
     The unconstrained baseline of every constrained cell's (V_f, d) is added
     to the run when missing.  ``scheduler``: address of a running
     ``dask.distributed`` scheduler; default a ``LocalCluster`` with
-    ``n_workers`` single-threaded worker processes.
+    ``n_workers`` single-threaded worker processes.  ``eager``: submit the
+    constrained cells together with their baselines (use spare workers; a
+    cell found inactive afterwards keeps its result but is reported inactive)
+    instead of after them.
     """
     from dask.distributed import Client, LocalCluster  # optional dependency (extra [topopt])
 
@@ -157,33 +170,35 @@ def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, pro
         fold_futures = {k: client.submit(solid_fold, s, root, pure=False) for k, s in folds.items()}
         fold_paths = {k: f.result() for k, f in fold_futures.items()}
         base_list = list(base_specs)
-        futures = client.map(run_cell, base_list, [root] * len(base_list),
-                             [fold_paths[mesh_key(s)] for s in base_list], pure=False)
-        baselines = {}
-        for spec, fut in zip(base_list, futures):
-            baselines[spec] = fut.result()
-            if progress:
-                r = baselines[spec]
-                progress(f"  cell {spec.key}: {r['status']}, C {r['C']}, |M| {r['M']}, {r['time']:.0f} s")
+        constrained = [c for c in cells if c.moment_max is not None]
+        early = constrained if eager else []
+        first = base_list + early
+        futures = client.map(run_cell, first, [root] * len(first), [fold_paths[mesh_key(s)] for s in first],
+                             pure=False)
+        done = {}
+        for spec, fut in zip(first, futures):
+            done[spec] = fut.result()
+            _report(progress, done[spec])
         results = {}
         to_run = []
         for c in cells:
             if c.moment_max is None:
-                results[c] = baselines[c]
+                results[c] = done[c]
                 continue
-            status = constrained_status(c, baselines[c.unconstrained()])
+            status = constrained_status(c, done[c.unconstrained()])
             if status == "inactive":
-                results[c] = dict(key=c.key, Vf=c.Vf, d=c.d, moment_max=c.moment_max, h=c.h, status="inactive",
-                                  C=None, M=None, reason="bound above the unconstrained baseline |M|", time=0.0)
+                results[c] = dict(done.get(c, {}), key=c.key, Vf=c.Vf, d=c.d, moment_max=c.moment_max, h=c.h,
+                                  status="inactive", reason="bound above the unconstrained baseline |M|")
+                results[c].setdefault("time", 0.0)
+            elif c in done:
+                results[c] = done[c]
             else:
                 to_run.append(c)
         futures = client.map(run_cell, to_run, [root] * len(to_run), [fold_paths[mesh_key(s)] for s in to_run],
                              pure=False)
         for spec, fut in zip(to_run, futures):
             results[spec] = fut.result()
-            if progress:
-                r = results[spec]
-                progress(f"  cell {spec.key}: {r['status']}, C {r['C']}, |M| {r['M']}, {r['time']:.0f} s")
+            _report(progress, results[spec])
     finally:
         client.close()
         if cluster is not None:
