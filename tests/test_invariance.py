@@ -38,3 +38,15 @@ def test_hessian_at_rest_has_exactly_six_rigid_null_modes(cap_mesh):
     assert n_zero == 6
     assert eig[6] > 1e-7 * scale  # the seventh is a genuine stiffness
     assert eig[0] > -1e-9 * scale  # positive semi-definite at rest
+
+
+def test_all_modes_agree_bit_for_bit_and_rest_gradient_is_zero(cap_mesh):
+    """Energy and gradient do not depend on whether the Hessian is requested (one normal table)."""
+    shell = ds.ShellEnergy(cap_mesh, ds.Material(E=1.0, nu=0.3, thickness=0.05))
+    x = cap_mesh.X + 1e-2 * np.random.default_rng(3).standard_normal(cap_mesh.X.shape)
+    e0, _, _ = shell.evaluate(x, 0)
+    e1, g1, _ = shell.evaluate(x, 1)
+    e2, g2, _ = shell.evaluate(x, 2)
+    assert e0 == e1 == e2 and np.array_equal(g1, g2)
+    for order in (1, 2):
+        assert not np.any(shell.evaluate(cap_mesh.X, order)[1])

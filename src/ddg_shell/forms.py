@@ -225,8 +225,8 @@ class ShellEnergy(Form):
             row_stride = np.empty(0, dtype=np.int64)
         mat = self.material
         es, eb = shell_kernel(
-            x, self.mesh.faces, self.mesh.opposite_vertex, self._ref_edges, self.reference_metric, self.ainv,
-            self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend, mat.mu, mat.lam, mode,
+            x, self.mesh.faces, self.mesh.opposite_vertex, self.mesh.adjacent_face, self._ref_edges,
+            self.reference_metric, self.ainv, self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend, mat.mu, mat.lam, mode,
             grad, data, block_pos, row_stride, face_energy, b_out, face_grad,
         )
         hess = self.pattern.matrix(data) if mode >= 2 else None

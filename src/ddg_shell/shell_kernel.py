@@ -96,6 +96,33 @@ def _triangle_normal(xa, xb, xc, u, dv, G, Jtu, with_jacobian):
 
 
 @numba.njit(cache=True)
+def _unit_normals(x, faces, nrm, nlen):
+    """Fill the unit normals ``nrm`` (F, 3) and normal lengths ``nlen`` (F,) = 2 x area; False if one is degenerate."""
+    for f in range(faces.shape[0]):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e10, e11, e12 = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
+        e20, e21, e22 = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
+        N0 = e11 * e22 - e12 * e21
+        N1 = e12 * e20 - e10 * e22
+        N2 = e10 * e21 - e11 * e20
+        ell = np.sqrt(N0 * N0 + N1 * N1 + N2 * N2)
+        if ell == 0.0:
+            return False
+        nlen[f] = ell
+        nrm[f, 0], nrm[f, 1], nrm[f, 2] = N0 / ell, N1 / ell, N2 / ell
+    return True
+
+
+@numba.njit(cache=True)
+def _vertex_differences(xa, xb, xc, dv):
+    """``dv[v] = prev(v) - next(v)`` for the vertices (a, b, c) of a triangle (see ``_triangle_normal``)."""
+    for c in range(3):
+        dv[0, c] = xc[c] - xb[c]
+        dv[1, c] = xa[c] - xc[c]
+        dv[2, c] = xb[c] - xa[c]
+
+
+@numba.njit(cache=True)
 def _add_normal_gradient(g, slots, z, u, ell, dv):
     """Add ``z . grad(u)`` (u the unit normal of a triangle in local ``slots``) to g (18,)."""
     zu = z[0] * u[0] + z[1] * u[1] + z[2] * u[2]
@@ -142,7 +169,7 @@ def _add_normal_hessian(H, slots, z, u, ell, G, Jtu, sigma, Gz, C):
 
 @numba.njit(cache=True)
 def shell_kernel(
-    x, faces, opposite, ref_edges, ref_metric, ainv, bstar, k_stretch, k_bend, mu, lam, mode,
+    x, faces, opposite, adjacent, ref_edges, ref_metric, ainv, bstar, k_stretch, k_bend, mu, lam, mode,
     grad_out, hess_data, block_pos, row_stride, face_energy, b_out, face_grad,
 ):
     """Accumulate the shell energy over all faces; returns (stretching, bending) energy.
@@ -151,6 +178,8 @@ def shell_kernel(
     ----------
     x : (N, 3) current positions.
     faces, opposite : (F, 3) int vertex indices and opposite vertices (-1 = boundary).
+    adjacent : (F, 3) int face across each edge (-1 = boundary); the mesh must be consistently
+        oriented, so that neighbour i's own normal is that of the triangle (q_k, q_j, p_i).
     ref_edges : (F, 6) reference edge vectors E1, E2; ref_metric : (F, 3) A = [Ei . Ej].
     ainv : (F, 3) reference metric inverse (p, q, r).
     bstar : (F, 3) spontaneous second fundamental form (b11, b12, b22).
@@ -163,8 +192,18 @@ def shell_kernel(
     face_grad : (F, 18) each face's own gradient contribution on its stencil (q0, q1, q2, p0, p1, p2;
         zero on a missing neighbour), filled if it has F rows (mode >= 1).
     Returns +inf energies when a face is inverted or a mid-edge normal is undefined.
+
+    Every unit face normal is computed once, up front, and the neighbours'
+    are read from that table; mode 2 also evaluates each stencil triangle's
+    Jacobians, but the normals it uses are the table's, so that all modes
+    return bit-identical energies and gradients (the rest state keeps an
+    exactly zero gradient whichever mode evaluates it).
     """
     F = faces.shape[0]
+    nrm = np.empty((F, 3))
+    nlen = np.empty(F)
+    if not _unit_normals(x, faces, nrm, nlen):
+        return np.inf, np.inf
     want_face_energy = face_energy.shape[0] == F
     want_b = b_out.shape[0] == F
     want_face_grad = face_grad.shape[0] == F
@@ -236,7 +275,13 @@ def shell_kernel(
             d22 += u2c * (2.0 * E2c + u2c)
         Ws = stretching_density(d11, d12, d22, ref_metric[f, 0], ref_metric[f, 1], ref_metric[f, 2],
                                 p_, q_, r_, mu, lam, mode, gW, hW)
-        ell = _triangle_normal(q[0], q[1], q[2], n, dvn, Gn, Jtun, mode >= 2)
+        if mode >= 2:
+            _triangle_normal(q[0], q[1], q[2], n, dvn, Gn, Jtun, True)
+        else:
+            _vertex_differences(q[0], q[1], q[2], dvn)
+        ell = nlen[f]
+        for c in range(3):
+            n[c] = nrm[f, c]
         if not np.isfinite(Ws) or ell == 0.0:
             return np.inf, np.inf
         ks = k_stretch[f]
@@ -248,7 +293,14 @@ def shell_kernel(
                 continue
             j = (i + 1) % 3
             k = (i + 2) % 3
-            ell_i = _triangle_normal(q[k], q[j], q[3 + i], ni[i], dvi[i], Gni[i], Jtui[i], mode >= 2)
+            if mode >= 2:
+                _triangle_normal(q[k], q[j], q[3 + i], ni[i], dvi[i], Gni[i], Jtui[i], True)
+            elif mode == 1:
+                _vertex_differences(q[k], q[j], q[3 + i], dvi[i])
+            g_f = adjacent[f, i]
+            ell_i = nlen[g_f]
+            for c in range(3):
+                ni[i, c] = nrm[g_f, c]
             if ell_i == 0.0:
                 return np.inf, np.inf
             elli[i] = ell_i
