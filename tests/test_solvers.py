@@ -31,6 +31,22 @@ def test_direct_backends_solve_and_count_negative_eigenvalues(name):
             assert info["negative_pivots"] == n_negative
 
 
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso not installed")
+def test_pardiso_reuses_the_analysis_while_the_pattern_is_unchanged():
+    spd, indefinite, b = _spd_and_indefinite()
+    solver = get_linear_solver("pardiso")
+    runs = [(spd, False), (indefinite, True), (2.0 * spd, True)]
+    other = _spd_and_indefinite(seed=1)[0]  # another pattern: analysed afresh
+    runs += [(other, False), (other, True)]
+    for K, reused in runs:
+        x, info = solver.solve(K, b)
+        assert info["analysis_reused"] is reused
+        assert np.linalg.norm(K @ x - b) < 1e-10 * np.linalg.norm(b)
+        assert info["negative_pivots"] == int(np.sum(np.linalg.eigvalsh(K.toarray()) < 0))
+    solver.release()
+    assert solver.solve(spd, b)[1]["analysis_reused"] is False
+
+
 def test_amg_cg_on_an_spd_shell_hessian(plate_mesh):
     shell = ds.ShellEnergy(plate_mesh, ds.Material(1.0, 0.3, 0.05))
     cmap = ds.ConstraintMap(plate_mesh.n_vertices, [ds.Clamp(plate_mesh, ds.band_nodes(

@@ -15,7 +15,12 @@ eigenvalues of K by Sylvester's law of inertia).
   ``benchmarks/``); it reports the inertia (``iparm[22]``).  ``AutoSolver``
   (the default) uses it above 10k DOFs when installed, SuperLU below.
 * ``AMGCGSolver``: pyamg smoothed-aggregation preconditioned CG for large SPD
-  systems (optional dependency ``pyamg``).  CG needs SPD matrices; for an
+  systems (optional dependency ``pyamg``).
+
+Measured and rejected: CG preconditioned by the previous Newton iteration's
+factorization (a frozen factor).  On the 12k-vertex cantilever a PARDISO
+solve with a stored factor costs about a third of a factorization and CG
+needed 9-25 iterations per Newton step: 6x slower than refactoring.  CG needs SPD matrices; for an
   indefinite K it reports failure (``info["converged"] = False``) and the
   Newton solver falls back to its shifted system.
 """
@@ -78,7 +83,15 @@ class DirectSolver(LinearSolver):
 
 
 class PardisoSolver(LinearSolver):
-    """MKL PARDISO, real symmetric indefinite (Bunch-Kaufman pivoting), with iterative refinement."""
+    """MKL PARDISO, real symmetric indefinite (Bunch-Kaufman pivoting), with iterative refinement.
+
+    The symbolic analysis (fill-reducing ordering) is kept while the sparsity
+    pattern of the matrix stays the same, as it does between Newton
+    iterations: a repeat call runs only the numerical factorization and the
+    solve (PARDISO phase 23 instead of 13; at 36k DOFs this saves the
+    analysis, about 35 % of a solve).  The factor is held until the pattern
+    changes or the solver is released (``release``, or garbage collection).
+    """
 
     name = "pardiso"
 
@@ -87,16 +100,34 @@ class PardisoSolver(LinearSolver):
 
         self._solver = pypardiso.PyPardisoSolver(mtype=-2)
         self._solver.set_statistical_info_off()
+        self._pattern = None  # (indptr, indices) of the analysed upper triangle
 
     def solve(self, K, rhs):
         upper = sp.triu(sp.csr_matrix(K), format="csr")
         upper.sort_indices()
-        x = self._solver.solve(upper, np.asarray(rhs, dtype=np.float64))
-        self._solver.free_memory(everything=False)
+        same = self._pattern is not None and np.array_equal(upper.indptr, self._pattern[0]) and \
+            np.array_equal(upper.indices, self._pattern[1])
+        self._solver._check_A(upper)
+        self._solver.set_phase(23 if same else 13)
+        b = np.asfortranarray(np.asarray(rhs, dtype=np.float64))
+        x = np.ascontiguousarray(self._solver._call_pardiso(upper, b))
+        self._pattern = (upper.indptr.copy(), upper.indices.copy())
         info = {"solver": self.name, "residual": _relative_residual(K, x, rhs),
                 "negative_pivots": int(self._solver.iparm[22]),
-                "converged": bool(np.all(np.isfinite(x)))}
+                "converged": bool(np.all(np.isfinite(x))), "analysis_reused": same}
         return x, info
+
+    def release(self) -> None:
+        """Free PARDISO's memory (factor and analysis); the next solve starts afresh."""
+        if self._pattern is not None:
+            self._solver.free_memory(everything=True)
+            self._pattern = None
+
+    def __del__(self):
+        try:
+            self.release()
+        except Exception:  # interpreter shutdown: MKL may already be gone
+            pass
 
 
 def pardiso_available() -> bool:
