@@ -2,7 +2,8 @@
 
 Usage: python benchmarks/bench_energy.py [--sizes 2000 20000 200000]
 
-Prints CPU seconds and microseconds per face (best of repeats) on a curved,
+Prints CPU seconds and microseconds per face (best of repeats) and the peak
+resident memory of the process (the sizes run in increasing order) on a curved,
 randomly perturbed cylindrical patch, the first Hessian call (which builds
 the sparsity pattern) separately from repeat calls, and the ratio to a
 single-threaded C++ implementation of the same formulation on this machine
@@ -12,6 +13,7 @@ single-threaded C++ implementation of the same formulation on this machine
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 
 import numpy as np
@@ -59,6 +61,8 @@ def main(argv=None):
             cpp = CPP_US_PER_FACE[name]
             print(f"{F:8d} {name:>18} {t:9.4f} {1e6 * t / F:8.3f} {cpp:11.2f} {cpp / (1e6 * t / F):8.2f}")
         print(f"{F:8d} {'first hess call':>18} {first:9.4f} {1e6 * first / F:8.3f}   (includes pattern build)")
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # KiB -> GiB; sizes run in increasing order
+        print(f"{F:8d} {'peak memory':>18} {peak:9.2f} GiB (process, so far)")
 
 
 if __name__ == "__main__":

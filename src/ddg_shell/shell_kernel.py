@@ -113,7 +113,7 @@ def _unit_normals(x, faces, nrm, nlen):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _vertex_differences(xa, xb, xc, dv):
     """``dv[v] = prev(v) - next(v)`` for the vertices (a, b, c) of a triangle (see ``_triangle_normal``)."""
     for c in range(3):
@@ -122,7 +122,7 @@ def _vertex_differences(xa, xb, xc, dv):
         dv[2, c] = xb[c] - xa[c]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _add_normal_gradient(g, slots, z, u, ell, dv):
     """Add ``z . grad(u)`` (u the unit normal of a triangle in local ``slots``) to g (18,)."""
     zu = z[0] * u[0] + z[1] * u[1] + z[2] * u[2]
