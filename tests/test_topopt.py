@@ -4,7 +4,7 @@ equilibria against finite differences of the full solve, and one short MMA run.
 Tiny set-up: a 60 mm tape (h = 4 mm, ~115 vertices), folded to 20 deg per end
 (a nonlinear state before the snap; the full 90 deg fold needs the long tape).
 Tolerance of the adjoints: relative error < 1e-5 along random directions
-(central differences, step 1e-4, both states re-solved from the base equilibria).
+(central differences, step 2e-5, both states re-solved from the base equilibria).
 """
 
 import numpy as np
@@ -70,7 +70,7 @@ def test_adjoint_sensitivities_match_finite_differences(boom, penal):
     ev = problem.evaluate(xi)
     assert ev.moment > 0 and ev.C > 0
     x1, x2 = problem.x1.copy(), problem.x2.copy()
-    eps = 1e-4
+    eps = 2e-5  # central differences: truncation error ~eps^2 (2e-5 relative at eps = 1e-4 for p = 3)
     for _ in range(3):
         v = rng.standard_normal(design.n)
         vals = []

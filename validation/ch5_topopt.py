@@ -8,7 +8,10 @@ compliance-moment plot and the per-(V_f, d) galleries.  Cells are optimized by
 ``ddg_shell.topopt.sweep.run_sweep`` (Dask ``LocalCluster``; set
 ``DDG_SHELL_DASK_SCHEDULER`` to use a running scheduler) under ``DIR/ch5/cells``;
 a finished cell is never re-run and an interrupted one resumes from its record.
-``DDG_SHELL_DASK_WORKERS`` sets the LocalCluster's worker count (default 2).
+``DDG_SHELL_DASK_WORKERS`` sets the LocalCluster's worker count (default 2);
+``DDG_SHELL_CH5_MAX_EVAL`` the evaluation budget per full-level cell (default 150:
+an interrupted cell re-run with its record's length as budget is finalized
+from the record, best feasible design first, without new evaluations).
 
 Set-up (spec 5.3): ``L = 300``, ``R = 10``, ``alpha = 110 deg``, ``t = 0.1`` (mm),
 ``E = 131 GPa``, ``nu = 0.3``, tip line load ``F = 0.13 N``, fold 90 deg per end.
@@ -66,7 +69,7 @@ HEADLINE_H = 1.0  # mm: ~7.2k vertices (the spec's 16.8k-vertex mesh is h ~ 0.65
 TABLE_H = 2.0  # mm: ~1.9k vertices
 QUICK_H = 2.0  # h = 3 mm is too coarse for the fold: it bends into an arch (|M| ~ 100 N mm)
 QUICK_BUDGET_S = 600.0
-SETTINGS = MMASettings(max_eval=150)
+SETTINGS = MMASettings(max_eval=int(os.environ.get("DDG_SHELL_CH5_MAX_EVAL", 150)))
 QUICK_SETTINGS = MMASettings(max_eval=40)
 BOUNDS = (18.0, 15.0, 12.0, 9.0, 8.0, 6.0, 3.0)  # |M|max of Table 5.2 (N mm)
 TOL_C, TOL_M = 0.05, 0.10  # headline acceptance (issue): C within 5 %, |M| within 10 %
@@ -98,15 +101,15 @@ def level_cells(level: str) -> list[CellSpec]:
 
 
 def select(cells: list[CellSpec], keys: str | None) -> list[CellSpec]:
-    """Cells whose key is in the comma-separated ``keys`` (all when None or empty)."""
+    """Cells named in the comma-separated ``keys``, in that order (all cells when None or empty)."""
     if not keys:
         return cells
-    wanted = {k.strip() for k in keys.split(",") if k.strip()}
-    chosen = [c for c in cells if c.key in wanted]
-    missing = wanted - {c.key for c in chosen}
+    wanted = [k.strip() for k in keys.split(",") if k.strip()]
+    known = {c.key: c for c in cells}
+    missing = [k for k in wanted if k not in known]
     if missing:
-        raise SystemExit(f"unknown cells {sorted(missing)}; known: {', '.join(c.key for c in cells)}")
-    return chosen
+        raise SystemExit(f"unknown cells {missing}; known: {', '.join(known)}")
+    return [known[k] for k in dict.fromkeys(wanted)]
 
 
 # ----------------------------------------------------------------------------- read-outs
@@ -433,9 +436,11 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     by_key = {r["key"]: r for r in results}
     specs = {c.key: c for c in cells}
     views = {k: CellView(root, r, specs[k]) for k, r in by_key.items() if r.get("status") == "ok"}
-    first = cells[0]
-    unc = by_key.get(first.key) if first.moment_max is None else None
-    con_spec = next((c for c in cells if c.moment_max == 3.0 and c.Vf == 0.9 and c.d == 1.0 and c.h == first.h), None)
+    head_h = QUICK_H if level == "quick" else HEADLINE_H
+    pair = [c for c in cells if c.Vf == 0.9 and c.d == 1.0 and c.h == head_h and c.moment_max in (None, 3.0)]
+    first = next((c for c in pair if c.moment_max is None), None)
+    con_spec = next((c for c in pair if c.moment_max == 3.0), None)
+    unc = by_key.get(first.key) if first else None
     con = by_key.get(con_spec.key) if con_spec else None
     own_checks = checks is None
     if own_checks:
@@ -451,12 +456,12 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
             checks.append(Check("quick: volume constraint met", "V <= V_f (1e-3)", f"{unc['volume']:.5f}",
                                 bool(unc["volume"] <= first.Vf * (1 + 1e-3))))
     sections = []
-    head_views = [views[k] for k in (first.key, con_spec.key if con_spec else None) if k in views]
+    head_views = [views[c.key] for c in (first, con_spec) if c is not None and c.key in views]
     if head_views:
         plot_headline(out / "fig5_1_headline.png", head_views)
         plot_history(out / "history_headline.png", head_views)
         sections += ["## Headline pair (Fig. 5.1): V_f = 0.90, d = 1.00", "",
-                     f"Mesh h = {first.h:g} mm, {head_views[0].boom.mesh.n_vertices} vertices "
+                     f"Mesh h = {head_h:g} mm, {head_views[0].boom.mesh.n_vertices} vertices "
                      f"({head_views[0].design.n} design variables; the spec used 16,800 vertices). "
                      f"Spec: unconstrained C = {ref['unconstrained']['C_mJ']} mJ, |M| = "
                      f"{ref['unconstrained']['M_Nmm']} N mm; |M| <= 3: C = {ref['M_le_3']['C_mJ']} mJ.", "",

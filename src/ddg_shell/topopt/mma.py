@@ -123,7 +123,7 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
         if state.exists() and records:
             with np.load(state) as f:
                 xi0 = f["xi"]
-                problem.x1, problem.x2 = f["x_deployed"], f["x_folded"]
+                problem.warm_start(f["x_deployed"], f["x_folded"], xi0)
                 if "best_xi" in f.files:
                     best = (float(f["best_C"]), f["best_xi"], f["best_x1"], f["best_x2"], float(f["best_M"]),
                             float(f["best_V"]))

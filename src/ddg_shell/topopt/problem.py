@@ -37,6 +37,7 @@ from .design import DesignField
 from .tape import TapeBoom
 
 _log = logging.getLogger(__name__)
+FOLD_MAX_ITER = 120  # Newton iterations per fold-continuation step: the snap takes ~80 at h = 1 mm
 
 
 @dataclass
@@ -83,7 +84,7 @@ class TwoStateProblem:
             raise ValueError("design field and boom must share one mesh")
         self.boom, self.design = boom, design
         self.fold_step = math.radians(fold_step_deg)
-        self.newton = dict(max_iter=60, linear_solver=get_linear_solver(None))
+        self.newton = dict(max_iter=25, linear_solver=get_linear_solver(None))
         self.newton.update(newton or {})
         self.linear = get_linear_solver(None)
         self.verbose = verbose
@@ -92,8 +93,17 @@ class TwoStateProblem:
         self.cmap2 = ConstraintMap(n, boom.folded_constraints)
         self.x1: np.ndarray | None = None
         self.x2: np.ndarray | None = None
+        self._factor2: np.ndarray | None = None  # energy factors of the design whose folded state is x2
 
     # ------------------------------------------------------------------ states
+    def warm_start(self, x_deployed=None, x_folded=None, xi=None) -> None:
+        """Start the next solves from given equilibria; ``xi``: the design of ``x_folded`` (default: solid)."""
+        self.x1 = None if x_deployed is None else np.asarray(x_deployed, dtype=np.float64)
+        self.x2 = None if x_folded is None else np.asarray(x_folded, dtype=np.float64)
+        if self.x2 is not None:
+            self._factor2 = (np.ones(self.boom.mesh.n_faces) if xi is None
+                             else self.design.energy_factor(self.design.densities(xi)))
+
     def _apply(self, xi) -> np.ndarray:
         rho = self.design.densities(xi)
         self.boom.set_energy_factor(self.design.energy_factor(rho))
@@ -102,9 +112,10 @@ class TwoStateProblem:
     def fold_from_flat(self):
         """Rotation continuation of the folded state from the flat reference (current design)."""
         boom = self.boom
+        options = dict(self.newton, max_iter=max(self.newton.get("max_iter", 50), FOLD_MAX_ITER))
         run = continuation(boom.set_fold_angle, boom.shell, self.cmap2, 0.0, math.radians(boom.geometry.fold_deg),
                            self.fold_step, max_step=math.radians(5.0), min_step=math.radians(0.01),
-                           stations=False, keep_states=False, solve_options=self.newton, verbose=self.verbose)
+                           stations=False, keep_states=False, solve_options=options, verbose=self.verbose)
         if not run.completed:
             raise StateError(f"fold continuation stopped: {run.reason}")
         boom.set_fold_angle(math.radians(boom.geometry.fold_deg))
@@ -125,15 +136,43 @@ class TwoStateProblem:
             refolded = True
         boom.set_fold_angle(math.radians(boom.geometry.fold_deg))
         res2 = solve(boom.shell, self.cmap2, x_init=self.x2, **self.newton)
+        if not res2.converged and self._factor2 is not None:
+            _log.info("folded state lost from the warm start (%s); design continuation", res2.reason)
+            res2 = self._design_continuation(self.design.energy_factor(self.design.densities(xi)))
         if not res2.converged:
-            _log.info("folded state lost from the warm start (%s); refolding from flat", res2.reason)
+            _log.info("folded state lost (%s); refolding from flat", res2.reason)
             self.fold_from_flat()
             refolded = True
             res2 = solve(boom.shell, self.cmap2, x_init=self.x2, **self.newton)
             if not res2.converged:
                 raise StateError(f"folded state: {res2.reason}")
         self.x2 = res2.x
+        self._factor2 = boom.shell.density.copy()
         return res1, res2, refolded
+
+    def _design_continuation(self, target: np.ndarray, depth: int = 6):
+        """Folded equilibrium of ``target`` energy factors reached from the last converged design.
+
+        The factors are blended linearly from the last design's (whose
+        equilibrium is ``x2``) to ``target`` in steps that halve on a failed
+        Newton solve (at most ``depth`` halvings); far cheaper than a new fold
+        from the flat state when a large design step loses the warm start.
+        """
+        start, x, done, step = self._factor2, self.x2, 0.0, 0.5
+        res = None
+        while done < 1.0:
+            t = min(1.0, done + step)
+            self.boom.set_energy_factor(start + t * (target - start))
+            res = solve(self.boom.shell, self.cmap2, x_init=x, **self.newton)
+            if res.converged:
+                x, done = res.x, t
+                step = min(2.0 * step, 1.0)
+            else:
+                step *= 0.5
+                if step < 0.5**depth:
+                    break
+        self.boom.set_energy_factor(target)
+        return res
 
     # ------------------------------------------------------------------ responses
     def evaluate(self, xi, gradients: bool = True) -> Evaluation:

@@ -95,7 +95,7 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
     problem = build(spec)
     if fold_path is not None and Path(fold_path).exists():
         with np.load(fold_path) as f:
-            problem.x2 = f["x"]
+            problem.warm_start(x_folded=f["x"])
     log = out / "progress.log"
 
     def progress(line: str) -> None:
