@@ -75,12 +75,7 @@ def convergence_plot(path, series: list[dict], *, xlabel: str = "L_char / h", yl
         tail = max(0, len(x) - 3)
         x_max = max(np.max(np.asarray(s["x"], float)) for s in series)
         _slope_line(ax, x[tail], y[tail], x_max, slope_order)
-    ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _finish_loglog(fig, ax, path, xlabel, ylabel, title)
     return orders
 
 
@@ -92,12 +87,17 @@ def error_time_plot(path, series: list[dict], *, title: str = "", xlabel: str = 
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, s in enumerate(series):
         _draw_series(ax, s, colors[k % len(colors)])
+    _finish_loglog(fig, ax, path, xlabel, ylabel, title)
+
+
+def _finish_loglog(fig, ax, path, xlabel: str, ylabel: str, title: str) -> None:
+    """Log-log axes, labels, grid and legend; save ``fig`` to ``path`` and close it."""
     ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _pyplot().close(fig)
 
 
 def trajectory_plot(path, series: list[dict], *, reference: float = 1.0, xlabel: str = "vertices",
