@@ -1,6 +1,5 @@
 """Every script in examples/ runs at a small size and reproduces its headline number against its reference."""
 
-import numpy as np
 import pytest
 
 
@@ -34,3 +33,10 @@ def test_05_cap_eversion_barrier(example):
     out = example("05_cap_eversion_barrier").main(h=1.4)
     assert out["converged"] and out["index1"]
     assert out["barrier"] == pytest.approx(out["thesis"], rel=0.15)  # +5.4 % at 199 vertices
+
+
+def test_06_two_state_topology(example):
+    pytest.importorskip("nlopt")
+    out = example("06_two_state_topology").main(evaluations=25)
+    assert out["feasible"] and out["M"] <= out["bound"] * (1 + 1e-3) and out["volume"] <= 0.7 * (1 + 1e-3)
+    assert out["C"] < 0.99 * out["C_uniform"]  # -5.8 % against the uniform design at 115 vertices
