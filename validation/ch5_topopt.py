@@ -201,7 +201,8 @@ def plot_headline(path: Path, views: list[CellView]):
     fig = plt.figure(figsize=(12, 7))
     for i, v in enumerate(views):
         ax = fig.add_axes([0.05, 0.84 - 0.17 * i, 0.9, 0.12])
-        _draw_top(ax, v, f"({'ab'[i]}) {label(v.spec)}: C = {v.result['C']:.4f} mJ, ‖M‖ = {v.result['M']:.2f} N mm")
+        _draw_top(ax, v, f"({'ab'[i]}) {label(v.spec)}, h = {v.spec.h:g} mm: C = {v.result['C']:.4f} mJ, "
+                         f"‖M‖ = {v.result['M']:.2f} N mm")
     for i, v in enumerate(views):
         ax = fig.add_axes([0.08 + 0.47 * i, 0.04, 0.4, 0.56])
         _draw_folded(ax, v, f"folded (side view x-z), {label(v.spec)}")
@@ -360,8 +361,13 @@ def table_5_2(rows_by_key: dict, cells: list[CellSpec]) -> str:
 
 
 def headline_checks(unc: dict | None, con: dict | None, ref: dict, tol_c: float = TOL_C, tol_m: float = TOL_M,
-                    constrained: bool = True) -> list[Check]:
-    """Headline pair against the spec (quick: the coarse cell against the table tolerances, no constrained run)."""
+                    constrained: bool = True, unc_same_mesh: dict | None = None, con_h: float = HEADLINE_H
+                    ) -> list[Check]:
+    """Headline pair against the spec (quick: the coarse cell against the table tolerances, no constrained run).
+
+    The compliance penalty of the constrained design is taken against the
+    unconstrained design on the same mesh (``unc_same_mesh``, h = ``con_h``).
+    """
     checks = []
     if unc is None or unc.get("status") != "ok":
         checks.append(Check("headline unconstrained (V_f 0.90, d 1.00)", "ran", "not run", None))
@@ -381,12 +387,15 @@ def headline_checks(unc: dict | None, con: dict | None, ref: dict, tol_c: float 
         return checks
     bound = ref["M_le_3"]["M_Nmm"]
     ok = con.get("status") == "ok"
-    checks.append(Check("headline constrained meets ‖M‖ <= 3 N mm", f"‖M‖ <= {bound:g} (1e-3 slack)",
+    mesh = f"h = {con_h:g} mm, {con.get('vertices')} vertices"
+    checks.append(Check(f"headline constrained meets ‖M‖ <= 3 N mm (h = {con_h:g})", f"‖M‖ <= {bound:g} (1e-3 slack)",
                         "infeasible" if not ok else f"{con['M']:.3f} N mm", bool(ok), mesh=mesh,
                         seconds=con.get("time")))
+    base = unc_same_mesh or unc
     if ok:
-        pen = rel(con["C"], unc["C"])
-        checks.append(Check("headline compliance penalty", f"{PENALTY_RANGE[0]:.0%}-{PENALTY_RANGE[1]:.0%} "
+        pen = rel(con["C"], base["C"])
+        checks.append(Check(f"headline compliance penalty (h = {con_h:g}, vs unconstrained C {base['C']:.4f})",
+                            f"{PENALTY_RANGE[0]:.0%}-{PENALTY_RANGE[1]:.0%} "
                             f"(spec {rel(ref['M_le_3']['C_mJ'], c_ref):.0%})",
                             f"{pen:+.1%} (C {con['C']:.4f} mJ; spec {ref['M_le_3']['C_mJ']})",
                             bool(PENALTY_RANGE[0] <= pen <= PENALTY_RANGE[1]), reference=ref["M_le_3"]["C_mJ"],
@@ -415,7 +424,7 @@ def run(level: str = "quick", out_dir: Path = Path("reports"), cells: str | None
     scheduler = os.environ.get("DDG_SHELL_DASK_SCHEDULER")
     workers = int(os.environ.get("DDG_SHELL_DASK_WORKERS", 1 if len(chosen) == 1 else 2))
     results = run_sweep(chosen, root, scheduler=scheduler, n_workers=workers,
-                        progress=lambda s: print(s, flush=True), eager=len(chosen) <= 2)
+                        progress=lambda s: print(s, flush=True))
     elapsed = time.perf_counter() - t0
     checks = write_report(out, level, chosen, results, elapsed)
     if level == "quick":
@@ -437,16 +446,23 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     specs = {c.key: c for c in cells}
     views = {k: CellView(root, r, specs[k]) for k, r in by_key.items() if r.get("status") == "ok"}
     head_h = QUICK_H if level == "quick" else HEADLINE_H
-    pair = [c for c in cells if c.Vf == 0.9 and c.d == 1.0 and c.h == head_h and c.moment_max in (None, 3.0)]
-    first = next((c for c in pair if c.moment_max is None), None)
-    con_spec = next((c for c in pair if c.moment_max == 3.0), None)
+
+    def headline_cell(h, bound):
+        return next((c for c in cells if c.Vf == 0.9 and c.d == 1.0 and c.h == h and c.moment_max == bound), None)
+
+    first = headline_cell(head_h, None)
+    con_spec = headline_cell(head_h, 3.0)
+    con_h = head_h
+    if (con_spec is None or con_spec.key not in by_key) and headline_cell(TABLE_H, 3.0) is not None:
+        con_h, con_spec = TABLE_H, headline_cell(TABLE_H, 3.0)  # constrained headline on the table mesh
     unc = by_key.get(first.key) if first else None
     con = by_key.get(con_spec.key) if con_spec else None
+    unc_same = by_key.get(headline_cell(con_h, None).key) if headline_cell(con_h, None) else None
     own_checks = checks is None
     if own_checks:
         quick = level == "quick"
         checks = headline_checks(unc, con, ref, *((TABLE_TOL_C, TABLE_TOL_M) if quick else (TOL_C, TOL_M)),
-                                 constrained=not quick)
+                                 constrained=not quick, unc_same_mesh=unc_same, con_h=con_h)
         if level == "quick" and unc is not None and unc.get("status") == "ok":
             v = views[first.key]
             checks.append(Check("quick: optimized C below the uniform start", "C < C(uniform V_f)",
@@ -497,7 +513,7 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     sections += ["## Design galleries (Figs. D.1-D.16, cells run)", ""] + gallery + [""]
     sections += ["## All cells run", "", markdown_table(rows, CELL_COLS), ""]
     header = [f"# Chapter 5: two-state topology optimization of a tape-spring boom (level `{level}`)", "",
-              f"Run time {elapsed:.0f} s on this machine ({os.cpu_count()} CPUs shared; threads per worker = 1). "
+              f"Run time {elapsed:.0f} s (sum over the cells reported when written with `--report-only`) on this machine ({os.cpu_count()} CPUs shared; threads per worker = 1). "
               f"Interpolation rho^{PENAL:g} (spec eq. 5.1 with p = {PENAL:g}; see the module docstring), "
               f"density filter radius {FILTER_RADIUS:g} mm (cone, mirrored about x = 0), rho_min = {RHO_MIN:g}, "
               f"nlopt {SETTINGS.algorithm} (CCSA; initial step {SETTINGS.move:g}, at most {SETTINGS.max_eval} "
@@ -508,13 +524,46 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     return checks
 
 
+def finished(level: str, out: Path) -> tuple[list[CellSpec], list[dict]]:
+    """The level's cells that have a result under ``out/cells`` (and constrained cells now known inactive)."""
+    from ddg_shell.topopt.sweep import constrained_status
+
+    root = out / "cells"
+    cells, results, stored = [], [], {}
+    for c in level_cells(level):
+        path = root / c.key / "result.json"
+        if path.exists():
+            stored[c.key] = json.loads(path.read_text())
+    for c in level_cells(level):
+        if c.key in stored:
+            r = stored[c.key]
+        elif c.moment_max is not None and c.unconstrained().key in stored and \
+                constrained_status(c, stored[c.unconstrained().key]) == "inactive":
+            r = dict(key=c.key, Vf=c.Vf, d=c.d, moment_max=c.moment_max, h=c.h, status="inactive", C=None, M=None,
+                     reason="bound above the unconstrained baseline ‖M‖", time=0.0)
+        else:
+            continue
+        cells.append(c)
+        results.append(r)
+    return cells, results
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="ch5_topopt.py", description=__doc__.splitlines()[0])
     parser.add_argument("--level", choices=("quick", "full"), default="quick")
     parser.add_argument("--out", default="reports")
     parser.add_argument("--cells", default=None, help="comma-separated cell keys (default: all of the level)")
     parser.add_argument("--list", action="store_true", help="print the level's cell keys and exit")
+    parser.add_argument("--report-only", action="store_true",
+                        help="write the report from the cells already finished under OUT/ch5/cells (runs nothing)")
     args = parser.parse_args(argv)
+    if args.report_only:
+        out = Path(args.out) / "ch5"
+        cells, results = finished(args.level, out)
+        checks = write_report(out, args.level, cells, results, sum(r.get("time") or 0.0 for r in results))
+        for c in checks:
+            print(f"  {c.verdict:4s}  {c.name}: {c.measured} ({c.criterion})")
+        return 0 if all(c.passed is not False for c in checks) else 1
     if args.list:
         print("\n".join(c.key for c in level_cells(args.level)))
         return 0

@@ -97,7 +97,7 @@ def _load_records(path: Path) -> list:
 
 
 def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float | None = None,
-             settings: MMASettings = MMASettings(), out_dir=None, progress=print) -> OptimizationResult:
+             settings: MMASettings = MMASettings(), out_dir=None, progress=print, xi_init=None) -> OptimizationResult:
     """Minimize deployed compliance subject to the volume and (optionally) the folded-moment bound.
 
     Parameters
@@ -108,13 +108,14 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     settings : MMASettings.
     out_dir : folder of the record and state (resumes from it when present); None keeps nothing.
     progress : callable(str) for one line per evaluation (None: silent).
+    xi_init : initial design (default uniform at V_f); a resumed record takes precedence.
     """
     import nlopt  # optional dependency (extra [topopt])
 
     design = problem.design
     out = None if out_dir is None else Path(out_dir)
     records: list = []
-    xi0 = design.initial(volume_fraction)
+    xi0 = design.initial(volume_fraction) if xi_init is None else np.asarray(xi_init, dtype=np.float64)
     best = None  # (C, xi, x1, x2, M, V)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

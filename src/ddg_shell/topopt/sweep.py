@@ -11,9 +11,13 @@ without a design meeting the bound (or loses an equilibrium) is *infeasible*.
 
 Dask: ``dask.distributed`` on a ``LocalCluster`` (``n_workers`` processes, one
 thread each) by default, or on a running scheduler given by its address.
-Every cell starts from the folded equilibrium of the solid tape (computed once
-per mesh and stored in ``ROOT/fold_<mesh>.npz``) and refolds from flat only
-when Newton cannot reach its own folded state from there.
+An unconstrained cell starts from the uniform design and the folded
+equilibrium of the solid tape (computed once per mesh and stored in
+``ROOT/fold_<mesh>.npz``); a constrained cell starts from the unconstrained
+optimum of its (V_f, d) and its equilibria (``start_from_baseline``; from a
+uniform start CCSA first removed material down to V ~ 0.83 to cut the
+moment and then recovered compliance only slowly: V_f 0.9, d 1, |M| <= 9 at
+h = 2 mm ended at C = 0.510 mJ after 80 evaluations).
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ class CellSpec:
     radius: float | None = None
     rho_min: float = 1e-2
     penal: float = 1.0
+    start_from_baseline: bool = True
 
     @property
     def key(self) -> str:
@@ -93,7 +98,13 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     problem = build(spec)
-    if fold_path is not None and Path(fold_path).exists():
+    xi_init = None
+    baseline = Path(root) / spec.unconstrained().key / "design.npz"
+    if spec.moment_max is not None and spec.start_from_baseline and baseline.exists():
+        with np.load(baseline) as f:  # continue from the unconstrained optimum of the same (V_f, d)
+            xi_init = f["xi"]
+            problem.warm_start(f["x_deployed"], f["x_folded"], xi_init)
+    elif fold_path is not None and Path(fold_path).exists():
         with np.load(fold_path) as f:
             problem.warm_start(x_folded=f["x"])
     log = out / "progress.log"
@@ -103,7 +114,8 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
             handle.write(line + "\n")
 
     try:
-        res = optimize(problem, spec.Vf, spec.moment_max, spec.settings, out_dir=out, progress=progress)
+        res = optimize(problem, spec.Vf, spec.moment_max, spec.settings, out_dir=out, progress=progress,
+                       xi_init=xi_init)
     except StateError as err:
         res = None
         reason = f"equilibrium lost: {err}"
