@@ -81,6 +81,20 @@ def test_material_curvatures_of_the_rest_tape(ch4, setup):
     assert abs(np.median(kappa[interior, 0])) < 1e-3 / setup["R"]
 
 
+def test_branch_cache_is_reused_only_on_the_same_mesh(ch4, setup, tmp_path, monkeypatch):
+    """DDG_SHELL_RESUME=1 reuses a saved branch of the same mesh and range, and recomputes on another mesh."""
+    tape = ch4.Tape(dict(setup, L=60.0), 4.0, "opposite")
+    schedule = dict(step=0.5, max_step=0.5, min_step=0.5 / 64, stations=True)
+    first = ch4.run_branch(tape, "c", 0.0, 0.5, schedule, tmp_path)
+    cache = tmp_path / "branch_c.npz"
+    assert ch4.Branch.load(cache).mesh_digest == ch4.mesh_digest(tape.mesh)
+    monkeypatch.setenv("DDG_SHELL_RESUME", "1")
+    assert ch4.run_branch(tape, "c", 0.0, 0.5, schedule, tmp_path).time == first.time  # loaded, not rerun
+    first.mesh_digest = "0" * 40  # as if saved on another mesh with the same vertex count
+    first.save(cache)
+    assert ch4.run_branch(tape, "c", 0.0, 0.5, schedule, tmp_path).mesh_digest == ch4.mesh_digest(tape.mesh)
+
+
 def test_hysteresis_of_a_rectangular_loop(ch4):
     """Loading at M = 2, unloading at M = 1 over 0..1 rad: the exact cycle dissipates 2 (2 - 1) 1 = 2 mJ.
 

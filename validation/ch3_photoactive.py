@@ -29,7 +29,7 @@ import numpy as np
 
 import ddg_shell as ds
 from ddg_shell.references.targets import thesis_targets_path
-from ddg_shell.active import analytic, scenes, shape, staggered
+from ddg_shell.active import analytic, plate_reference, scenes, shape, staggered
 from ddg_shell.active import kappa0 as k0
 from ddg_shell.active.sweep import IntensitySweep, SweepResult
 from ddg_shell.post import Check, Column, SuiteResult, checks_table, is_monotone, write_state, write_table
@@ -63,6 +63,9 @@ MAX_STEP = 0.05       # largest intensity step after it
 RESOLUTION = 0.0025   # required resolution of the critical intensity
 TABLE_TOL = 0.20      # Table 3.1 acceptance: relative deviation
 ANALYTIC_TOL = 0.15   # analytic cylinder acceptance: relative energy difference
+REF_DEGREE = 6        # polynomial degree of the free-plate bifurcation reference (0.1 % from degree 10)
+REF_TOL = 0.06        # flat-disc I_c vs that reference
+THICK_TEST = (0.4, 2.0)  # (nu, thickness factor) of the run that reproduces the spec's Table 3.1 pair
 
 
 # ----------------------------------------------------------------------------- reference data
@@ -277,38 +280,83 @@ def table_section(out, lv, targets, flat_res, timer):
     return text, checks, results, curves
 
 
-def nu_section(out, lv, timer, ic_default, spec_ic):
-    """How the flat disc's critical intensity (psi = 0) depends on nu, and on the m.n feedback."""
+def nu_section(out, lv, timer, table_results, spec):
+    """Flat-disc I_c (psi = 0) vs nu against the free-plate reference, and what the Table 3.1 gap needs."""
     t0 = time.perf_counter()
-    rows = [dict(case="light on the current normal", nu=scenes.NU, ic=ic_default)]
+    t = scenes.THICKNESS
+    ic = {scenes.NU: table_results["flat"][0].bifurcation.intensity}
     for nu in lv.nu:
         res = sweep(flat_disc(lv.h_main, nu=nu), 0.5, until_bifurcation=True, label=f"flat disc, nu = {nu}")
-        rows.append(dict(case="light on the current normal", nu=nu,
-                         ic=res.bifurcation.intensity if res.bifurcation else np.nan))
-    rows.sort(key=lambda r: r["nu"])
+        ic[nu] = res.bifurcation.intensity if res.bifurcation else np.nan
+
+    def row(case, nu, value):
+        ref = plate_reference.critical_curvature(nu, t, REF_DEGREE)
+        return dict(case=case, nu=nu, ic=value, ref=ref.kappa, closed=ref.uniform_curvature,
+                    dev=value / ref.kappa - 1.0, c=value / t, spec=value / spec["flat"][0] - 1.0)
+
+    rows = [row("light on the current normal", nu, ic[nu]) for nu in sorted(ic)]
     classical = flat_disc(lv.h_main)
     classical.model.coupling = "frozen"
     classical.model.freeze(classical.mesh.X)  # b* = I A everywhere: a plate with uniform natural curvature
     res = sweep(classical, 0.5, until_bifurcation=True, label="flat disc, uniform natural curvature")
-    rows.append(dict(case="uniform natural curvature I (no m.n feedback)", nu=scenes.NU,
-                     ic=res.bifurcation.intensity if res.bifurcation else np.nan))
-    for r in rows:
-        r["ratio"] = r["ic"] / ic_default
-        r["spec"] = r["ic"] / spec_ic - 1.0
+    frozen = res.bifurcation.intensity if res.bifurcation else np.nan
+    rows.append(row("uniform natural curvature I (no m.n feedback)", scenes.NU, frozen))
     table = write_table(rows, [Column("case", "model"), Column("nu", "nu", ".2f"), Column("ic", "I_c (psi = 0)", ".4f"),
-                               Column("ratio", f"/ I_c(nu = {scenes.NU})", ".2f"),
+                               Column("ref", f"FvK Ritz reference (degree {REF_DEGREE})", ".4f"),
+                               Column("closed", "uniform-curvature closed form", ".4f"),
+                               Column("dev", "vs reference", "+.1%"), Column("c", "I_c R^2 / t", ".2f"),
                                Column("spec", "vs spec", "+.0%")], out / "nu_sensitivity")
-    text = ["## 4. Poisson's ratio, and where the Table 3.1 gap comes from",
+    dev_max = float(np.nanmax(np.abs([r["dev"] for r in rows])))
+    checks = [Check("flat-disc I_c vs the free-plate reference", f"within {100 * REF_TOL:.0f} % for every nu",
+                    f"largest deviation {100 * dev_max:.1f} %", bool(dev_max < REF_TOL),
+                    "plate_reference: FvK polynomial Ritz, independent of the mesh")]
+    # what the spec's pair (flat, cap) needs: the ratio cap / flat does not depend on the unit of I
+    nu_t, f_t = THICK_TEST
+    thick = {}
+    for g, mesh in (("flat", scenes.disc_mesh(lv.h_main)), ("cap", scenes.cap_mesh(lv.h_main))):
+        res = sweep(scenes.make_scene(mesh, g, nu=nu_t, thickness=f_t * t), 0.5, until_bifurcation=True,
+                    step=STEP * f_t, label=f"{g}, t = {f_t:g} x 30 um, nu = {nu_t}")
+        thick[g] = res.bifurcation.intensity if res.bifurcation else np.nan
+    cap0 = table_results["cap"][0].bifurcation
+    trows = [dict(case="spec (Table 3.1, psi = 0)", t=t, nu=np.nan, flat=spec["flat"][0], cap=spec["cap"][0]),
+             dict(case="this model, stated film", t=t, nu=scenes.NU, flat=ic[scenes.NU],
+                  cap=cap0.intensity if cap0 else np.nan),
+             dict(case=f"this model, film {f_t:g}x thicker", t=f_t * t, nu=nu_t, flat=thick["flat"], cap=thick["cap"])]
+    for r in trows:
+        r["ratio"] = r["cap"] / r["flat"]
+        r["dflat"], r["dcap"] = r["flat"] / spec["flat"][0] - 1.0, r["cap"] / spec["cap"][0] - 1.0
+    ttable = write_table(trows, [Column("case", "case"), Column("t", "t / R", ".4f"), Column("nu", "nu", ".2f"),
+                                 Column("flat", "flat I_c", ".4f"), Column("cap", "cap I_c", ".4f"),
+                                 Column("ratio", "cap / flat", ".2f"), Column("dflat", "flat vs spec", "+.0%"),
+                                 Column("dcap", "cap vs spec", "+.0%")], out / "table_3_1_consistency")
+    c_spec = spec["flat"][0] / t
+    c_max = plate_reference.critical_curvature(0.0, t, REF_DEGREE).kappa / t
+    text = ["## 4. Poisson's ratio, the free-plate reference, and where the Table 3.1 gap comes from",
             f"The spec gives no nu.  We use nu = {scenes.NU}: liquid-crystal elastomers are nearly incompressible "
             "rubbers (plane-stress nu -> 1/2), and 0.49 is what the thesis uses for its other elastomer "
-            "(chapter 6).  The last row freezes b* at the flat state (a plate with uniform natural curvature I, "
-            f"the classical Mansfield problem): it bifurcates at I_c = {rows[-1]['ic']:.4f} against "
-            f"{ic_default:.4f} with the feedback, so the light's feedback through m.n hardly moves I_c.  The "
-            f"spec's flat-disc I_c(0) = {spec_ic} is {spec_ic / ic_default:.2f}x our value at nu = {scenes.NU} and "
-            f"{spec_ic / max(r['ic'] for r in rows):.2f}x our largest (nu = {min(r['nu'] for r in rows):g}).",
-            "", table, ""]
-    timer.add("nu sensitivity", t0)
-    return text
+            "(chapter 6).",
+            "",
+            "**Analytic check.**  `active.plate_reference` solves the same problem independently of the mesh: a "
+            "free disc with uniform natural curvature kappa (Foppl-von Karman, polynomial Ritz with exact "
+            "derivatives; degree 2 is the classical uniform-curvature model of Mansfield / Freund, "
+            "kappa_cr R^2 / t = 8 / (1 + nu)^1.5).  The 'frozen' row holds b* at the flat state (no m.n "
+            f"feedback): I_c = {frozen:.4f}, so the feedback hardly moves I_c.",
+            "", table, "",
+            f"**Table 3.1 is not consistent with the stated film.**  With t / R = 30 um / 1 cm = {t} (spec lines "
+            "347, 351, 1113, B.3 at 1125: x_bar = 0.01 m is the film radius, so I = kappa x 1 cm, the same "
+            "non-dimensional I as the figure captions, e.g. line 362), the spec's flat I_c(0) = "
+            f"{spec['flat'][0]} is kappa R^2 / t = {c_spec:.1f}, but the free plate bifurcates at "
+            f"kappa R^2 / t <= {c_max:.2f} for every nu in [0, 0.5) (largest at nu = 0).  A different unit of I "
+            "(e.g. lengths by the diameter) would rescale the flat and cap values alike, but the ratio cap / flat "
+            f"is {spec['cap'][0] / spec['flat'][0]:.2f} in the spec against "
+            f"{trows[1]['ratio']:.2f} here (and larger at smaller nu).  The ratio falls with t / R (the cap's "
+            "threshold is set mostly by its reference curvature and nu, the flat disc's is proportional to t): "
+            f"a film {f_t:g}x thicker with nu = {nu_t} reproduces both spec values (last row).  The spec's "
+            "critical intensities therefore correspond to an effective t / R of about "
+            f"{f_t * t:.3f} (twice the stated one), not to a different nu, coupling or unit of I.",
+            "", ttable, ""]
+    timer.add("nu sensitivity and Table 3.1 consistency", t0)
+    return text, checks
 
 
 def angled_section(out, lv, timer):
@@ -583,8 +631,11 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     text, chk, table_results, curves = table_section(out, lv, targets, flat, timer)
     sections += text
     checks += chk
-    sections += nu_section(out, lv, timer, flat.bifurcation.intensity,
-                           targets["critical_intensity_table_3_1"]["flat"][0])
+    spec31 = targets["critical_intensity_table_3_1"]
+    text, chk = nu_section(out, lv, timer, table_results,
+                           dict(flat=spec31["flat"], cap=spec31["spherical_cap_Rc_10.025cm"]))
+    sections += text
+    checks += chk
     text, angled = angled_section(out, lv, timer)
     sections += text
     text, chk = sunflower_section(out, lv, targets, angled[(30, 0)], timer)

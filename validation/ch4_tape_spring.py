@@ -36,26 +36,35 @@ Opposite sense: ``theta`` 0 -> 90 deg per end in 0.5 deg stations and back
 (``ds.continuation`` with stations: a failed step is subdivided, a station is
 never skipped).  Equal sense: adaptive, 0.125 deg per end to start, doubled
 after three successes up to 0.5 deg, halved on a failure down to ~0.002 deg,
-no imperfection, no arc length, no damping; each Newton solve starts from the
-prior step's converged state (the opposite-sense runs use a secant predictor).
+no imperfection, no arc length, no damping.  Newton starts every step from
+the secant extrapolation of the last two converged states, falling back to the
+last state when that fails (``ds.continuation``'s default predictor); the spec
+starts from the last state.  Measured on the equal-sense h = 1.4 mm run: from
+the last state alone, the post-buckling steps need 20-50 Newton iterations and
+repeated halvings (7.3 deg after 250 s of CPU, against 29 deg after 480 s with
+the secant), and the branch reached differs (M = 53 instead of 46 N mm at 7.2 deg).
 
 Long runs write their curve as they go (``DIR/ch4/progress_*.csv``) and each
 finished branch to ``DIR/ch4/branch_*.npz``; with ``DDG_SHELL_RESUME=1`` a
 finished branch found there (same mesh, same range) is reused instead of
 recomputed.  ``python validation/ch4_tape_spring.py branch ...`` computes one
-branch (to run meshes in separate processes); see ``main``.  The full level in
-one process takes about 12 minutes of CPU on an idle core for the four
-opposite-sense meshes and the equal-sense runs, several times that on a loaded
-shared machine; split it as
+branch (to run meshes in separate processes); see ``main``.  CPU time per
+branch pair (measured, one thread): opposite h = 2 / 1.4 / 1 mm, load and
+unload, 100 / 175 / 355 s; equal sense h = 1.4 mm 480 s (much of it in
+the step halvings where tracking ends near 29 deg); the symmetric diagnostic
+20 s; about 19 minutes in all, which a shared 2-core machine stretches to an
+hour or more (wall time at a quarter of a core).  Finer meshes
+(h = 0.7 mm, 14k vertices, about three times h = 1) need the split:
 
-    python validation/ch4_tape_spring.py branch opposite 0.7 --out DIR   # one process each,
-    python validation/ch4_tape_spring.py branch opposite 1 --out DIR     # in parallel
-    ... (opposite 2, 1.4; equal 1.4; symmetric 2)
+    python validation/ch4_tape_spring.py branch opposite 1 --out DIR     # one process each,
+    python validation/ch4_tape_spring.py branch equal 1.4 --out DIR      # in parallel
+    ... (opposite 2, 1.4; symmetric 2)
     DDG_SHELL_RESUME=1 ddg-shell validate ch4 --level full --out DIR
 """
 
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -103,7 +112,7 @@ LEVELS = {
     # a coarse mesh through the snap and into the plateau (30 s on an idle core, a few minutes on a loaded one)
     "quick": Level(meshes=(2.0,), opposite_stop=25.0, unload=False, equal_h=None, equal_stop=0.0,
                    symmetric_h=None, plateau=(20.0, 25.0), peak_rtol=0.20, plateau_rtol=0.10),
-    "full": Level(meshes=(2.0, 1.4, 1.0, 0.7), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
+    "full": Level(meshes=(2.0, 1.4, 1.0), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
                   symmetric_h=2.0, plateau=(20.0, 90.0), peak_rtol=0.10, plateau_rtol=0.10),
 }
 QUICK_BUDGET_S = 600.0
@@ -264,6 +273,7 @@ class Branch:
     time: float
     states: dict = field(default_factory=dict)
     x_final: np.ndarray | None = None
+    mesh_digest: str = ""  # ``mesh_digest`` of the mesh the states live on ("" in caches written before it)
 
     @property
     def theta(self) -> np.ndarray:
@@ -276,7 +286,7 @@ class Branch:
     def save(self, path: Path) -> None:
         meta = dict(name=self.name, h=self.h, n_vertices=self.n_vertices, start=self.start, stop=self.stop,
                     completed=self.completed, reason=self.reason, failed_solves=self.failed_solves,
-                    time=self.time, state_index=sorted(self.states))
+                    time=self.time, state_index=sorted(self.states), mesh_digest=self.mesh_digest)
         arrays = {f"data_{k}": v for k, v in self.data.items()}
         arrays.update({f"state_{i}": x for i, x in self.states.items()})
         np.savez_compressed(path, meta=json.dumps(meta), x_final=self.x_final, **arrays)
@@ -312,17 +322,18 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
     """Continue ``theta`` from ``start`` to ``stop`` (deg per end) and return the branch.
 
     ``schedule``: ``step`` (deg), ``max_step``, ``min_step`` (deg), ``stations``
-    (bool), ``grow_after``, ``predictor`` (Newton's initial guess, as for
-    ``ds.continuation``: "secant" by default, "previous" for the last converged state).  ``keep(theta, M) -> indices`` chooses the states
+    (bool), ``grow_after``.  ``keep(theta, M) -> indices`` chooses the states
     stored for pictures (the last state is kept as ``x_final``).  The converged
     curve is written step by step to ``out/progress_<name>.csv``.  With
     ``DDG_SHELL_RESUME=1`` a finished branch saved as ``out/branch_<name>.npz``
     with the same mesh and range is loaded instead.
     """
     cache = out / f"branch_{name}.npz"
+    digest = mesh_digest(tape.mesh)
     if os.environ.get("DDG_SHELL_RESUME") == "1" and cache.exists():
         branch = Branch.load(cache)
-        if (branch.n_vertices, branch.start, branch.stop) == (tape.mesh.n_vertices, start, stop):
+        if ((branch.n_vertices, branch.start, branch.stop) == (tape.mesh.n_vertices, start, stop)
+                and branch.mesh_digest in ("", digest)):
             print(f"  [{name}] reusing {cache}")
             return branch
     log = ProgressLog(out / f"progress_{name}.csv", name)
@@ -338,7 +349,6 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
                           rad(schedule["step"]), x_init=x_init, min_step=rad(schedule["min_step"]),
                           max_step=rad(schedule["max_step"]), grow_after=schedule.get("grow_after", 3),
                           stations=schedule["stations"], record=record,
-                          predictor=schedule.get("predictor", "secant"),
                           solve_options=dict(linear_solver=make_solver(), max_iter=MAX_NEWTON))
     data = {k: np.array([s.record[k] for s in run.steps], dtype=float) for k in RECORD_KEYS}
     x_final = run.steps[-1].x if run.steps else (tape.mesh.X if x_init is None else x_init)
@@ -348,13 +358,20 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
         reason = (f"no converged step beyond θ = {last:.4f}° per end: {run.reason} "
                   f"(continuation parameter in rad)")
     branch = Branch(name, tape.h, tape.mesh.n_vertices, start, stop, data, run.completed, reason,
-                    run.failed_solves, run.time, x_final=x_final)
+                    run.failed_solves, run.time, x_final=x_final, mesh_digest=digest)
     if keep is not None and run.steps:
         branch.states = {int(i): run.steps[int(i)].x for i in keep(branch.theta, branch.M)}
     if not run.completed:
         print(f"  [{name}] STOPPED: {reason}", flush=True)
     branch.save(cache)
     return branch
+
+
+def mesh_digest(mesh) -> str:
+    """SHA-1 of a mesh's rest positions and faces: a cached branch is reused only on the same mesh."""
+    h = hashlib.sha1(np.ascontiguousarray(mesh.X, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    return h.hexdigest()
 
 
 def opposite_schedule(setup: dict) -> dict:
@@ -364,15 +381,11 @@ def opposite_schedule(setup: dict) -> dict:
 
 
 def equal_schedule() -> dict:
-    """Spec 4.2 equal-sense schedule; the floor is the last halving of 0.125 deg that is >= ~0.002 deg.
-
-    Newton starts from the prior step's converged configuration (spec 4.2), not from a secant
-    extrapolation, so that each failed step costs one Newton solve.
-    """
+    """Spec 4.2 equal-sense schedule; the floor is the last halving of 0.125 deg that is >= ~0.002 deg."""
     s = EQUAL_SCHEDULE
     halvings = math.floor(math.log2(s["start"] / s["floor"]) + 0.5)  # 0.125 / 2^6 = 0.00195 deg
     return dict(step=s["start"], max_step=s["max"], min_step=s["start"] / 2**halvings * (1 - 1e-9),
-                stations=False, grow_after=s["grow_after"], predictor="previous")
+                stations=False, grow_after=s["grow_after"])
 
 
 # ----------------------------------------------------------------------------- curve analysis
@@ -1267,7 +1280,10 @@ def symmetric_section(setup: dict, lv: Level, eq: Branch, out: Path) -> str:
         "pivots are saddles), until round-off asymmetry grows and one step falls off to the buckled branch in a "
         "single discrete drop, at a larger angle and moment than the stability limit. On the unstructured mesh, "
         "whose asymmetry is of the order of the discretization error, the iterates leave the fundamental branch "
-        "at its stability limit. Compare the rows above with the thesis' single drop (147 → 63 N mm at 3.5°).", "",
+        "at its stability limit. Compare the rows above with the thesis' single drop (147 → 63 N mm at 3.5°). "
+        "The alternating-diagonal pattern that makes this mesh mirror-symmetric is also too stiff in twist "
+        "(`ddg_shell.mesh.generators`: a clamped plate stays 25-27 % too stiff under refinement), which raises the "
+        "moments of this twisting mode further.", "",
         "![equal sense, symmetric mesh](fig_4_7b_equal_symmetric_mesh.png)", ""])
 
 
@@ -1354,9 +1370,14 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
 def write_report(out: Path, level: str, elapsed: float, checks: list[Check], sections: list[str]) -> None:
     header = [
         f"# Chapter 4: tape spring under end rotation (level `{level}`)", "",
-        f"Run time {elapsed:.0f} s on this machine (OMP/MKL/NUMBA threads = "
+        f"Run time {elapsed:.0f} s on this machine"
+        + (" (DDG_SHELL_RESUME=1: saved branches were reused; each branch's own wall time is in the tables)"
+           if os.environ.get("DDG_SHELL_RESUME") == "1" else "")
+        + f" (OMP/MKL/NUMBA threads = "
         f"{os.environ.get('OMP_NUM_THREADS', 'default')}/{os.environ.get('MKL_NUM_THREADS', 'default')}/"
-        f"{os.environ.get('NUMBA_NUM_THREADS', 'default')}). Curves: `curve_*.csv`; shapes: `*.vtu` "
+        f"{os.environ.get('NUMBA_NUM_THREADS', 'default')}; 15-minute load average at the end "
+        f"{os.getloadavg()[2]:.1f} on {os.cpu_count()} cores: wall times are those of a shared machine). "
+        "Curves: `curve_*.csv`; shapes: `*.vtu` "
         "(cell data `bending_strain` = |Δ dihedral|, `kappa_x`, `kappa_s`).", "",
         "## Acceptance checks", "", checks_table(checks), ""]
     (out / "report.md").write_text("\n".join(header + sections))

@@ -4,7 +4,8 @@ Problem (spec eq. 5.8, scaled to O(1) for MMA)::
 
     min  C(xi) / C_0
     s.t. (V(xi) - V_f) / V_f        <= 0     (slab volume, eq. 5.9)
-         (P(xi) - T) / T            <= 0     (folded moment, T = |M|max^2 / 2; optional)
+         (P(xi) - T) / T            <= 0     (folded moment, T = |M|max^2 / 2; optional;
+                                             moment_form "linear": |M| / |M|max - 1 <= 0, the same set)
          rho_min <= xi <= 1
 
 nlopt is used because it is maintained and its CCSA methods (Svanberg 2002, the
@@ -61,6 +62,7 @@ class MMASettings:
     min_eval: int = 10
     ftol: float = 2e-4
     window: int = 10
+    moment_form: str = "squared"
 
 
 @dataclass
@@ -206,6 +208,11 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
 
         def moment_constraint(xi, grad):
             ev = evaluate(xi)
+            if settings.moment_form == "linear":  # |M| / |M|max - 1 = sqrt(P / T) - 1: same feasible set
+                root = np.sqrt(max(ev.P, 1e-300) * T)
+                if grad.size:
+                    grad[:] = 0.5 * ev.dP / root
+                return ev.moment / moment_max - 1.0
             if grad.size:
                 grad[:] = ev.dP / T
             return (ev.P - T) / T
