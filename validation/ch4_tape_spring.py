@@ -48,17 +48,17 @@ Long runs write their curve as they go (``DIR/ch4/progress_*.csv``) and each
 finished branch to ``DIR/ch4/branch_*.npz``; with ``DDG_SHELL_RESUME=1`` a
 finished branch found there (same mesh, same range) is reused instead of
 recomputed.  ``python validation/ch4_tape_spring.py branch ...`` computes one
-branch (to run meshes in separate processes); see ``main``.  CPU time per
-branch pair (measured, one thread): opposite h = 2 / 1.4 / 1 mm, load and
-unload, 100 / 175 / 355 s; equal sense h = 1.4 mm 480 s (much of it in
+branch (to run meshes in separate processes); see ``main``.  CPU time of the
+full level (measured, one thread): opposite h = 2 / 1.4 / 1 / 0.7 mm, load and
+unload, 100 / 175 / 355 / 835 s; equal sense h = 1.4 mm 480 s (much of it in
 the step halvings where tracking ends near 29 deg); the symmetric diagnostic
-20 s; about 19 minutes in all, which a shared 2-core machine stretches to an
-hour or more (wall time at a quarter of a core).  Finer meshes
-(h = 0.7 mm, 14k vertices, about three times h = 1) need the split:
+20 s; about 33 minutes in all.  A shared 2-core machine stretches that to two
+hours or more in one process (wall time at a quarter of a core), so run the
+parts in parallel, each under an hour there, and assemble:
 
-    python validation/ch4_tape_spring.py branch opposite 1 --out DIR     # one process each,
-    python validation/ch4_tape_spring.py branch equal 1.4 --out DIR      # in parallel
-    ... (opposite 2, 1.4; symmetric 2)
+    python validation/ch4_tape_spring.py branch opposite 0.7 --out DIR   # one process each
+    python validation/ch4_tape_spring.py branch opposite 1 --out DIR
+    python validation/ch4_tape_spring.py branch opposite 2 --out DIR     # then 1.4, equal 1.4, symmetric 2
     DDG_SHELL_RESUME=1 ddg-shell validate ch4 --level full --out DIR
 """
 
@@ -112,7 +112,7 @@ LEVELS = {
     # a coarse mesh through the snap and into the plateau (30 s on an idle core, a few minutes on a loaded one)
     "quick": Level(meshes=(2.0,), opposite_stop=25.0, unload=False, equal_h=None, equal_stop=0.0,
                    symmetric_h=None, plateau=(20.0, 25.0), peak_rtol=0.20, plateau_rtol=0.10),
-    "full": Level(meshes=(2.0, 1.4, 1.0), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
+    "full": Level(meshes=(2.0, 1.4, 1.0, 0.7), opposite_stop=90.0, unload=True, equal_h=1.4, equal_stop=30.0,
                   symmetric_h=2.0, plateau=(20.0, 90.0), peak_rtol=0.10, plateau_rtol=0.10),
 }
 QUICK_BUDGET_S = 600.0
@@ -756,6 +756,8 @@ def plot_mesh_convergence(path, loads: list[Branch], target_peak: float):
     ax.legend(fontsize=8)
     nv = [b.n_vertices for b in loads]
     bx.semilogx(nv, [peak(b)[1] for b in loads], "o-", label="peak moment")
+    bx.set_xticks(nv, [str(n) for n in nv], fontsize=7)  # the vertex counts themselves, no minor labels
+    bx.minorticks_off()
     bx.axhline(target_peak, color="k", ls="--", lw=1, label=f"thesis {target_peak:g} N mm")
     bx.set(xlabel="vertices", ylabel="peak M [N mm]", title="peak convergence")
     bx.grid(True, alpha=0.3, which="both")
