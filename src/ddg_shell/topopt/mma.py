@@ -27,6 +27,10 @@ has settled, so the design change alone rarely falls below ``xtol``); both after
 ``min_eval`` evaluations (nlopt's MMA starts with a strong conservative
 penalty, rho = 1, and takes small first steps while it adapts); or ``max_eval``
 evaluations (each evaluation solves both equilibria and both adjoints).
+When CCSA's inner iterations get stuck (``stuck`` evaluations at the same
+design, seen at infeasible points with a growing conservative penalty), the
+method is restarted from that design with fresh asymptotes, at most
+``restarts`` times.
 
 Record: one JSON line per evaluation in ``DIR/record.jsonl`` (C, |M|, volume,
 constraint values, design change, Newton iterations, time) and, after every
@@ -63,6 +67,8 @@ class MMASettings:
     ftol: float = 2e-4
     window: int = 10
     moment_form: str = "squared"
+    stuck: int = 4
+    restarts: int = 3
 
 
 @dataclass
@@ -175,16 +181,26 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             progress(f"  eval {rec['eval']:4d}: C {ev.C:.5f} mJ, |M| {ev.moment:7.3f} N mm, V {ev.volume:.4f} "
                      f"(g_V {g_v:+.2e}{gm}), change {change:.3e}, newton {ev.newton}, {ev.time:.1f} s")
         stall = _stalled(records, settings)
+        stuck = len(records) >= settings.stuck and all(r["change"] < 1e-12 for r in records[-settings.stuck:])
         if feasible and change < settings.xtol and len(records) >= settings.min_eval:
             stop["reason"] = f"design change {change:.2e} < xtol {settings.xtol:g} and constraints met"
         elif feasible and stall:
             stop["reason"] = (f"best feasible C improved by < {settings.ftol:g} (relative) over the last "
                               f"{settings.window} evaluations")
+        elif stuck:
+            stop["reason"] = f"stuck: {settings.stuck} evaluations at one design"
         elif len(records) >= settings.max_eval:
             stop["reason"] = f"evaluation budget ({settings.max_eval}) spent"
 
-    remaining = settings.max_eval - len(records)
-    if remaining > 0 and not (records and records[-1]["feasible"] and records[-1]["change"] < settings.xtol):
+    for attempt in range(settings.restarts + 1):
+        remaining = settings.max_eval - len(records)
+        if remaining <= 0 or (records and records[-1]["feasible"] and records[-1]["change"] < settings.xtol):
+            break
+        if attempt:
+            xi0 = last["xi"].copy()
+            stop["reason"] = None
+            if progress is not None:
+                progress(f"  restart {attempt}: CCSA stuck at one design; new asymptotes from there")
         opt = nlopt.opt(getattr(nlopt, settings.algorithm), design.n)
         opt.set_lower_bounds(np.full(design.n, design.rho_min))
         opt.set_upper_bounds(np.ones(design.n))
@@ -228,6 +244,8 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             pass
         except (StateError, RuntimeError) as err:
             stop["reason"] = f"stopped: {err}"
+        if not stop["reason"].startswith("stuck"):
+            break
     reason = stop["reason"] or "already converged (resumed record)"
     elapsed = elapsed0 + time.perf_counter() - t_start
     if best is not None:

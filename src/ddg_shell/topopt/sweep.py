@@ -13,11 +13,13 @@ Dask: ``dask.distributed`` on a ``LocalCluster`` (``n_workers`` processes, one
 thread each) by default, or on a running scheduler given by its address.
 An unconstrained cell starts from the uniform design and the folded
 equilibrium of the solid tape (computed once per mesh and stored in
-``ROOT/fold_<mesh>.npz``); a constrained cell starts from the unconstrained
-optimum of its (V_f, d) and its equilibria (``start_from_baseline``; from a
-uniform start CCSA first removed material down to V ~ 0.83 to cut the
-moment and then recovered compliance only slowly: V_f 0.9, d 1, |M| <= 9 at
-h = 2 mm ended at C = 0.510 mJ after 80 evaluations).
+``ROOT/fold_<mesh>.npz``).  Constrained cells of one (V_f, d) run as one chain
+(one Dask task) in order of decreasing bound, each starting from the design
+and equilibria of the nearest looser bound already finished (the
+unconstrained optimum first; ``start_from_baseline``): from a uniform start
+CCSA first removed material down to V ~ 0.83 to cut the moment and then
+recovered compliance only slowly (V_f 0.9, d 1, |M| <= 9 at h = 2 mm ended at
+C = 0.510 mJ after 80 evaluations).
 """
 
 from __future__ import annotations
@@ -87,6 +89,24 @@ def solid_fold(spec: CellSpec, root: Path) -> Path:
     return path
 
 
+def _start_design(spec: CellSpec, root: Path) -> Path | None:
+    """``design.npz`` of the finished cell of the same (V_f, d, h) with the nearest looser bound, or None."""
+    best, best_bound = None, np.inf
+    for path in root.glob(f"vf{spec.Vf:.2f}_d{spec.d:.2f}_M*_h{spec.h:g}/result.json"):
+        r = json.loads(path.read_text())
+        bound = np.inf if r.get("moment_max") is None else r["moment_max"]
+        design = path.parent / "design.npz"
+        if r.get("status") == "ok" and bound > spec.moment_max and design.exists() and bound <= best_bound:
+            if bound < best_bound or best is None:
+                best, best_bound = design, bound
+    return best
+
+
+def run_chain(specs: list, root, fold_path=None) -> list[dict]:
+    """Run constrained cells of one (V_f, d, h) in order of decreasing bound, each from the previous design."""
+    return [run_cell(s, root, fold_path) for s in sorted(specs, key=lambda s: -s.moment_max)]
+
+
 def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
     """Optimize one cell (resuming its record) and return its result dict (also ``root/<key>/result.json``)."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
@@ -99,9 +119,9 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
     t0 = time.perf_counter()
     problem = build(spec)
     xi_init = None
-    baseline = Path(root) / spec.unconstrained().key / "design.npz"
-    if spec.moment_max is not None and spec.start_from_baseline and baseline.exists():
-        with np.load(baseline) as f:  # continue from the unconstrained optimum of the same (V_f, d)
+    start = _start_design(spec, Path(root)) if spec.moment_max is not None and spec.start_from_baseline else None
+    if start is not None:
+        with np.load(start) as f:  # continue from the nearest looser bound's design (or the unconstrained one)
             xi_init = f["xi"]
             problem.warm_start(f["x_deployed"], f["x_folded"], xi_init)
     elif fold_path is not None and Path(fold_path).exists():
@@ -206,11 +226,16 @@ def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, pro
                 results[c] = done[c]
             else:
                 to_run.append(c)
-        futures = client.map(run_cell, to_run, [root] * len(to_run), [fold_paths[mesh_key(s)] for s in to_run],
+        chains: dict = {}
+        for c in to_run:  # one task per (V_f, d, h): bounds tighten along the chain
+            chains.setdefault((c.Vf, c.d, c.h), []).append(c)
+        groups = list(chains.values())
+        futures = client.map(run_chain, groups, [root] * len(groups), [fold_paths[mesh_key(g[0])] for g in groups],
                              pure=False)
-        for spec, fut in zip(to_run, futures):
-            results[spec] = fut.result()
-            _report(progress, results[spec])
+        for group, fut in zip(groups, futures):
+            for r in fut.result():
+                results[next(c for c in group if c.key == r["key"])] = r
+                _report(progress, r)
     finally:
         client.close()
         if cluster is not None:
