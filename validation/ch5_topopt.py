@@ -517,8 +517,11 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
               f"Interpolation rho^{PENAL:g} (spec eq. 5.1 with p = {PENAL:g}; see the module docstring), "
               f"density filter radius {FILTER_RADIUS:g} mm (cone, mirrored about x = 0), rho_min = {RHO_MIN:g}, "
               f"nlopt {SETTINGS.algorithm} (CCSA; initial step {SETTINGS.move:g}, at most {SETTINGS.max_eval} "
-              "evaluations per cell, stop on design change / stalled C with constraints met). Cells and their "
-              "records: `cells/<key>/` (`record.jsonl` per evaluation, `design.npz`, `result.json`).", "",
+              "evaluations per cell, stop on design change / stalled C with constraints met; restarted when "
+              "stuck). Constrained cells of one (V_f, d) form a chain of tightening bounds, each starting from "
+              "the nearest looser bound's design (the unconstrained optimum first). Cells and their "
+              "records: `cells/<key>/` (`record.jsonl` per evaluation, `design.npz`, `result.json`; the "
+              "settings a cell ran with are in its `result.json` reason / record).", "",
               "## Acceptance checks", "", checks_table(checks), ""]
     (out / "report.md").write_text("\n".join(header + sections))
     return checks
