@@ -7,6 +7,8 @@ finding, optimizers, eigen-analysis): ``energy(q)``, ``gradient(q)``,
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -87,7 +89,15 @@ def lowest_eigenvalues(K: sp.spmatrix, k: int = 6, return_vectors: bool = False,
         return (w[:k], v[:, :k]) if return_vectors else w[:k]
     scale = float(np.abs(K.diagonal()).mean())
     if shift is None:
-        bottom = float(spla.eigsh(K, k=1, which="SA", tol=1e-3, return_eigenvectors=False)[0])
+        try:
+            start = np.random.default_rng(0).standard_normal(n)  # deterministic: ARPACK's default is random
+            bottom = float(spla.eigsh(K, k=1, which="SA", tol=1e-3, maxiter=3000, v0=start,
+                                      return_eigenvectors=False)[0])
+        except spla.ArpackNoConvergence:  # very ill-conditioned K: take the bottom to be near zero
+            warnings.warn("lowest_eigenvalues: plain Lanczos did not estimate the bottom of the spectrum; "
+                          "shifting to just below zero (strongly negative eigenvalues could be missed)",
+                          RuntimeWarning, stacklevel=2)
+            bottom = 0.0
         sigma = min(bottom, 0.0) - 1e-6 * scale - 1e-3 * abs(min(bottom, 0.0))
     else:
         sigma = -shift * scale
