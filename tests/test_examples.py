@@ -40,3 +40,10 @@ def test_06_two_state_topology(example):
     out = example("06_two_state_topology").main(evaluations=25)
     assert out["feasible"] and out["M"] <= out["bound"] * (1 + 1e-3) and out["volume"] <= 0.7 * (1 + 1e-3)
     assert out["C"] < 0.99 * out["C_uniform"]  # -5.8 % against the uniform design at 115 vertices
+
+
+def test_03_light_driven_disc(example):
+    out = example("03_light_driven_disc").main(h=0.12)
+    assert out["resolution"] <= 0.0025
+    assert out["critical"] == pytest.approx(out["reference"], rel=0.08)  # free-plate FvK Ritz model
+    assert min(out["aspect_before"]) > 0.6 and out["aspect_after"] < out["aspect_before"][-1]  # bowl, then less so
