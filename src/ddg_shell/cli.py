@@ -18,7 +18,11 @@ from pathlib import Path
 
 @dataclass(frozen=True)
 class Suite:
-    """A validation suite: its module file in ``validation/`` and rough run times (s) per level on 2 cores."""
+    """A validation suite: its module file in ``validation/`` and rough run times (s) per level on 2 cores.
+
+    Quick times measured on this machine (ch3, ch5: idle; others under load); full times from the
+    chapters' reports (ch4 and ch5 full runs were split over background processes).
+    """
 
     module: str
     quick_s: float
@@ -26,11 +30,11 @@ class Suite:
 
 
 SUITES = {
-    "ch2": Suite("ch2_verification.py", 150, 3600),
-    "ch3": Suite("ch3_photoactive.py", 400, 5400),
-    "ch4": Suite("ch4_tape_spring.py", 420, 4500),
-    "ch5": Suite("ch5_topopt.py", 300, 30000),
-    "ch6": Suite("ch6_neb.py", 300, 3600),
+    "ch2": Suite("ch2_verification.py", 120, 3600),
+    "ch3": Suite("ch3_photoactive.py", 500, 5400),
+    "ch4": Suite("ch4_tape_spring.py", 60, 7200),
+    "ch5": Suite("ch5_topopt.py", 550, 30000),
+    "ch6": Suite("ch6_neb.py", 200, 3600),
     "stability": Suite("stability.py", 60, 900),
 }
 
