@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ddg_shell.post import Check, Column, SuiteResult, checks_table, markdown_table
+from ddg_shell.post import Check, Column, SuiteResult, checks_table, markdown_table, write_state
 from ddg_shell.references.targets import thesis_targets
 from ddg_shell.topopt.design import DesignField
 from ddg_shell.topopt.mma import MMASettings
@@ -132,6 +132,17 @@ class CellView:
     @property
     def rho(self) -> np.ndarray:
         return self.data["rho"]
+
+
+def write_states_vtu(out: Path, view: CellView) -> None:
+    """Deployed and folded states of a cell as VTU (``post.write_state`` fields plus ``density`` = rho)."""
+    if view.data is None:
+        return
+    factor = view.design.energy_factor(view.rho)
+    view.boom.set_energy_factor(factor)
+    for state in ("deployed", "folded"):
+        write_state(out / f"{view.spec.key}_{state}.vtu", view.boom.shell, view.data[f"x_{state}"],
+                    cell_data={"density": view.rho, "energy_factor": factor})
 
 
 def lane_reading(view: CellView, bins: int = 24) -> dict:
@@ -475,6 +486,8 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     head_views = [views[c.key] for c in (first, con_spec) if c is not None and c.key in views]
     if head_views:
         plot_headline(out / "fig5_1_headline.png", head_views)
+        for v in head_views:
+            write_states_vtu(out, v)
         plot_history(out / "history_headline.png", head_views)
         sections += ["## Headline pair (Fig. 5.1): V_f = 0.90, d = 1.00", "",
                      f"Mesh h = {head_h:g} mm, {head_views[0].boom.mesh.n_vertices} vertices "
