@@ -172,3 +172,25 @@ def test_lowest_eigenvalues_include_strongly_negative_ones():
     K = sp.csr_matrix(rotation @ np.diag(spectrum) @ rotation.T)
     lowest = ds.solvers.lowest_eigenvalues(K, 3)
     np.testing.assert_allclose(lowest, [-5.0, -0.5, 1e-3], rtol=1e-6)
+
+
+class _DoubleWell(ds.Form):
+    """One vertex: E = (z^2 - 1)^2 + (x^2 + y^2) / 2; minima z = +-1, a maximum in z at z = 0."""
+
+    n_vertices = 1
+
+    def evaluate(self, x, order=2):
+        x = np.asarray(x, float).reshape(1, 3)
+        a, b, z = x[0]
+        e = (z * z - 1.0) ** 2 + 0.5 * (a * a + b * b)
+        g = np.array([[a, b, 4.0 * z * (z * z - 1.0)]]) if order >= 1 else None
+        h = sp.diags([1.0, 1.0, 12.0 * z * z - 4.0]).tocsr() if order >= 2 else None
+        return e, g, h
+
+
+def test_plain_newton_converges_to_the_nearest_stationary_point_the_default_to_a_minimum():
+    start = np.array([[0.3, -0.2, 0.1]])
+    default = ds.solve(_DoubleWell(), x_init=start, atol=1e-12)
+    plain = ds.solve(_DoubleWell(), x_init=start, atol=1e-12, plain=True)
+    assert default.converged and abs(abs(default.x[0, 2]) - 1.0) < 1e-10  # shifted, line-searched: a minimum
+    assert plain.converged and abs(plain.x[0, 2]) < 1e-10 and plain.negative_pivots == 1  # the unstable point

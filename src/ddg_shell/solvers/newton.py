@@ -104,7 +104,7 @@ def reference_positions(forms) -> np.ndarray:
 def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: float = 0.0,
           force_scale: float | None = None, max_iter: int = 50, linear_solver=None,
           max_line_search: int = 30, stagnation_rtol: float = 1e-5, decrement_rtol: float = 1e-14,
-          verbose: bool = False) -> SolveResult:
+          plain: bool = False, verbose: bool = False) -> SolveResult:
     """Find an equilibrium (a stationary point, normally a minimum) of ``forms`` under ``constraints``.
 
     Parameters
@@ -126,6 +126,11 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         Newton step, or a failed line search) is at its floor: converged.
     max_iter : Newton iteration cap.
     linear_solver : None, "direct", "amg" or a LinearSolver.
+    plain : pure Newton-Raphson: full steps (halved only where the energy would be
+        infinite), no line search and no shift on an
+        indefinite Hessian, so it converges to the nearest stationary point,
+        stable or not (a diagnostic: it follows unstable branches that the
+        default, energy-decreasing iteration leaves).
     verbose : print one line per iteration.
     """
     t_start = time.perf_counter()
@@ -163,7 +168,8 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     scale = force_scale if force_scale is not None else max(float(np.linalg.norm(f_ext)), rnorm)
     tol = max(atol, rtol * scale)
     f_ext_full = forms.external_force().ravel()
-    x_ref = x.copy() if x_init is None else reference_positions(forms)
+    has_mesh = any(getattr(f, "mesh", None) is not None for f in getattr(forms, "forms", [forms]))
+    x_ref = reference_positions(forms) if x_init is not None and has_mesh else x.copy()  # loads work from here
 
     def energy_magnitude():
         """|E_internal| + |W_external|: the size of the numbers the total energy is made of."""
@@ -187,14 +193,16 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         lin_res = info.get("residual", 0.0)
         shift = 0.0
         diag_mean = float(np.abs(K.diagonal()).mean()) or 1.0
-        while not _acceptable_direction(dq, r, info, shift):
+        if plain and not (info.get("converged", True) and np.all(np.isfinite(dq))):
+            return result(False, "linear solve failed", it, neg, lin_res)
+        while not plain and not _acceptable_direction(dq, r, info, shift):
             shift = 1e-6 * diag_mean if shift == 0.0 else 10.0 * shift
             if shift > 1e6 * diag_mean:
                 return result(False, "no descent direction even with a large shift", it, neg, lin_res)
             dq, info = timed("linear", lin.solve, K + shift * sp.identity(K.shape[0], format="csr"), -r)
         slope = float(dq @ r)
         e_magnitude = energy_magnitude()
-        if shift == 0.0 and -slope <= decrement_rtol * e_magnitude:
+        if not plain and shift == 0.0 and -slope <= decrement_rtol * e_magnitude:
             return result(True, "Newton decrement below the energy's round-off", it, neg, lin_res)
         e_roundoff = 1e-12 * e_magnitude
         alpha = 1.0
@@ -204,7 +212,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             x_try = cmap.positions(q_try, x0)
             e_try = timed("line_search", forms.evaluate, x_try, 0)[0]
             if np.isfinite(e_try):
-                if e_try <= energy + 1e-4 * alpha * slope + e_roundoff:
+                if plain or e_try <= energy + 1e-4 * alpha * slope + e_roundoff:
                     accepted = True
                 elif alpha == 1.0 and abs(e_try - energy) <= 1e3 * e_roundoff:
                     g_try = cmap.reduce_vector(timed("line_search", forms.evaluate, x_try, 1)[1])
@@ -216,7 +224,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         # Newton model expects no energy gain worth having (guards against stiff-direction noise
         # hiding a soft-direction residual)
         at_roundoff = rnorm <= stagnation_rtol * scale or (
-            rnorm <= 10.0 * residual_floor and -slope <= 1e-8 * e_magnitude)
+            rnorm <= 10.0 * residual_floor and abs(slope) <= 1e-8 * e_magnitude)
         if not accepted:
             if at_roundoff:
                 return result(True, "residual at its round-off floor (line search stagnated)", it, neg, lin_res)
