@@ -32,7 +32,8 @@ from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.active import analytic, plate_reference, scenes, shape, staggered
 from ddg_shell.active import kappa0 as k0
 from ddg_shell.active.sweep import IntensitySweep, SweepResult
-from ddg_shell.post import Check, Column, SuiteResult, checks_table, is_monotone, write_state, write_table
+from ddg_shell.post import (Check, Column, SuiteResult, checks_table, is_monotone, save_figure, write_state,
+                            write_table)
 
 
 @dataclass(frozen=True)
@@ -735,11 +736,7 @@ def plot_critical(path, psis, ic, ref):
         ax.plot(psis, ref[g], "s--", color=c, alpha=0.6, label=f"{g} (spec Table 3.1)")
         ax.plot(psis, ic[g][0] / np.cos(np.radians(psis)), ":", color=c, lw=1, label=f"{g}: I_c(0) / cos psi")
     ax.set(xlabel="psi [deg]", ylabel="critical intensity I_c", title="critical intensity vs psi")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path)
 
 
 def plot_cross_sections(path, mesh, x_sim, x_an, axis, h):
@@ -810,11 +807,7 @@ def plot_eigen(path, curves):
             ax.axvline(res.bifurcation.intensity, color=color, lw=0.8, ls=":")
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set(xlabel="I", ylabel="lowest eigenvalue of the reduced Hessian", xscale="log", xlim=(2e-3, 1.0))
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, ax, path, dpi=120)
 
 
 def plot_rc(path, rows):
@@ -826,11 +819,7 @@ def plot_rc(path, rows):
     if flat:
         ax.axhline(flat[0], ls=":", color="k", label="flat disc")
     ax.set(xlabel="radius of curvature / film radius", ylabel="I_c", xscale="log")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path, legend_fontsize=8)
 
 
 def plot_sunflower(path, rows):

@@ -78,7 +78,7 @@ import scipy.sparse as sp
 
 import ddg_shell as ds
 from ddg_shell.references.targets import thesis_targets_path
-from ddg_shell.post import write_state
+from ddg_shell.post import save_figure, write_state
 from ddg_shell.post.report import Check, Column, SuiteResult, checks_table, markdown_table, write_table
 from ddg_shell.references import tape_spring as wuest
 from ddg_shell.solvers.linear import LinearSolver, get_linear_solver
@@ -738,11 +738,7 @@ def plot_moment_rotation(path, load, unload, plateau, refs, title):
     for (value, label), style in zip(refs, ("k--", "g-.")):
         ax.axhline(value, color=style[0], ls=style[1:], lw=1, label=label)
     ax.set(xlabel="θ per end [deg]", ylabel="end moment M [N mm]", title=title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path, legend_fontsize=8)
 
 
 def plot_mesh_convergence(path, loads: list[Branch], target_peak: float):
@@ -877,11 +873,7 @@ def plot_wuest(path, sec: wuest.TapeSection, mx: wuest.MaxwellResult, plateau: f
         ax.axhline(plateau, color="r", ls=":", lw=1, label=f"discrete plateau {plateau:.1f} N mm")
     ax.set(xscale="log", xlabel="κ_l R", ylabel="M [N mm]", ylim=(0, 1.1 * mx.peak[1]), xlim=(1e-4, kappa[-1] * sec.R),
            title=f"Wuest, R = {sec.R:g} mm, α = {sec.alpha:.3f} rad (shaded lobes: equal areas)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path, legend_fontsize=8)
 
 
 # ----------------------------------------------------------------------------- output helpers
@@ -1298,11 +1290,7 @@ def plot_equal_pair(path, eq: Branch, sym: Branch):
     saddle = sym.data["negative_pivots"] > 0
     ax.plot(sym.theta[saddle], sym.M[saddle], "kx", ms=5, label="converged to a saddle (negative pivots)")
     ax.set(xlabel="θ per end [deg]", ylabel="M [N mm]", title="equal sense: effect of mesh symmetry")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path, legend_fontsize=8)
 
 
 def table_4_1(summary, refs, ch4) -> str:

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..post.plots import save_figure
+
 
 def _pyplot():
     import matplotlib
@@ -73,11 +75,7 @@ def band_energy_plot(path, series: list[dict], *, title: str = "") -> None:
         top = int(np.argmax(e))
         ax.plot(s[top] / s[-1], e[top], "*", ms=14, color=line.get_color())
     ax.set(xlabel="normalized arc length along the band", ylabel="energy [mJ]", title=title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path, legend_fontsize=8)
 
 
 def profile_plot(path, curves: list[dict], *, title: str = "", xlabel: str = "x [mm]",
@@ -89,11 +87,7 @@ def profile_plot(path, curves: list[dict], *, title: str = "", xlabel: str = "x 
         ax.plot(c["x"], c["z"], c.get("style", "-"), label=c["label"])
     ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
     ax.set_aspect("equal")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path, legend_fontsize=8)
 
 
 def residual_plot(path, series: list[dict], *, title: str = "") -> None:
@@ -103,11 +97,7 @@ def residual_plot(path, series: list[dict], *, title: str = "") -> None:
     for item in series:
         ax.semilogy(item["iteration"], item["max_force"], "-", label=item["label"])
     ax.set(xlabel="iteration", ylabel="max_k |sigma_k| [N]", title=title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path)
 
 
 def sweep_plot(path, series: list[dict], *, xlabel: str, ylabel: str, title: str = "", loglog: bool = False,

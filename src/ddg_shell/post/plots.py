@@ -93,10 +93,15 @@ def error_time_plot(path, series: list[dict], *, title: str = "", xlabel: str = 
 def _finish_loglog(fig, ax, path, xlabel: str, ylabel: str, title: str) -> None:
     """Log-log axes, labels, grid and legend; save ``fig`` to ``path`` and close it."""
     ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    save_figure(fig, ax, path, grid_which="both")
+
+
+def save_figure(fig, ax, path, *, legend_fontsize: int = 7, dpi: int = 130, grid_which: str = "major") -> None:
+    """Grid and legend on ``ax``, tight layout; save ``fig`` to ``path`` (PNG) and close it."""
+    ax.grid(True, which=grid_which, alpha=0.3)
+    ax.legend(fontsize=legend_fontsize)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    fig.savefig(path, dpi=dpi)
     _pyplot().close(fig)
 
 
@@ -184,8 +189,4 @@ def profile_plot(path, s, w, *, reference=None, xlabel: str = "x", ylabel: str =
     if reference is not None:
         ax.plot(reference[0], reference[1], "k-", lw=1, label=reference[2])
     ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, ax, path, legend_fontsize=8)

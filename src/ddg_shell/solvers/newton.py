@@ -168,8 +168,12 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     scale = force_scale if force_scale is not None else max(float(np.linalg.norm(f_ext)), rnorm)
     tol = max(atol, rtol * scale)
     f_ext_full = forms.external_force().ravel()
-    has_mesh = any(getattr(f, "mesh", None) is not None for f in getattr(forms, "forms", [forms]))
-    x_ref = reference_positions(forms) if x_init is not None and has_mesh else x.copy()  # loads work from here
+    x_ref = x.copy()  # loads count their work from the reference (the start, for meshless forms)
+    if x_init is not None:
+        try:
+            x_ref = reference_positions(forms)
+        except ValueError:
+            pass
 
     def energy_magnitude():
         """|E_internal| + |W_external|: the size of the numbers the total energy is made of."""
