@@ -44,7 +44,7 @@ def test_filter_rows_symmetry_and_chain_rule(boom):
     # chain rule of a quadratic functional of rho
     w = rng.standard_normal(boom.mesh.n_faces)
     J = lambda z: 0.5 * np.sum(w * design.densities(z) ** 2)
-    grad = design.pull_back(w * rho)
+    grad = design.pull_back(w * rho, xi)
     v = rng.standard_normal(design.n)
     eps = 1e-6
     fd = (J(xi + eps * v) - J(xi - eps * v)) / (2 * eps)
@@ -57,13 +57,39 @@ def test_volume_gradient(boom):
     xi = rng.uniform(0.1, 1.0, design.n)
     v = rng.standard_normal(design.n)
     fd = (design.volume(xi + 1e-6 * v) - design.volume(xi - 1e-6 * v)) / 2e-6
-    assert _relative(fd, design.volume_gradient() @ v) < 1e-8
+    assert _relative(fd, design.volume_gradient(xi) @ v) < 1e-8
     assert design.volume(design.initial(0.8)) == pytest.approx(0.8, rel=1e-12)
 
 
-@pytest.mark.parametrize("penal", [1.0, 3.0])
-def test_adjoint_sensitivities_match_finite_differences(boom, penal):
-    design = DesignField(boom.mesh, d=0.75, rho_min=0.01, penal=penal)
+def test_projection_bounds_limit_and_chain_rule(boom):
+    """Heaviside projection: keeps [rho_min, 1], tends to the filter as beta -> 0, exact chain rule and volume."""
+    rng = np.random.default_rng(4)
+    plain = DesignField(boom.mesh, d=0.75, rho_min=0.01)
+    xi = rng.uniform(0.01, 1.0, plain.n)
+    near_zero = DesignField(boom.mesh, d=0.75, rho_min=0.01, beta=1e-4)
+    assert np.abs(near_zero.densities(xi) - plain.densities(xi)).max() < 1e-6
+    design = DesignField(boom.mesh, d=0.75, rho_min=0.01, beta=8.0)
+    rho = design.densities(xi)
+    assert rho.min() >= 0.01 - 1e-12 and rho.max() <= 1.0 + 1e-12
+    filtered = plain.densities(xi)[design.slab]
+    sharp = rho[design.slab]
+    assert np.all((sharp - 0.505) * (filtered - 0.505) >= -1e-12)  # the threshold eta = 0.5 of s maps to itself
+    assert np.abs(sharp - 0.505).mean() > np.abs(filtered - 0.505).mean()  # pushed away from the threshold
+    w = rng.standard_normal(boom.mesh.n_faces)
+    J = lambda z: 0.5 * np.sum(w * design.densities(z) ** 2)
+    v = rng.standard_normal(design.n)
+    eps = 1e-6
+    fd = (J(xi + eps * v) - J(xi - eps * v)) / (2 * eps)
+    assert _relative(fd, design.pull_back(w * rho, xi) @ v) < 1e-7
+    fd_v = (design.volume(xi + eps * v) - design.volume(xi - eps * v)) / (2 * eps)
+    assert _relative(fd_v, design.volume_gradient(xi) @ v) < 1e-7
+    with pytest.raises(ValueError, match="beta"):
+        design.set_beta(-1.0)
+
+
+@pytest.mark.parametrize("penal, beta", [(1.0, 0.0), (3.0, 4.0)])
+def test_adjoint_sensitivities_match_finite_differences(boom, penal, beta):
+    design = DesignField(boom.mesh, d=0.75, rho_min=0.01, penal=penal, beta=beta)
     problem = TwoStateProblem(boom, design)
     rng = np.random.default_rng(0)
     xi = rng.uniform(0.4, 1.0, design.n)
@@ -103,6 +129,26 @@ def test_short_optimization_decreases_compliance_and_meets_the_moment_bound(boom
     assert 25 < more.evaluations <= 28 and len(more.records) == more.evaluations
     assert len((tmp_path / "record.jsonl").read_text().splitlines()) == more.evaluations
     assert more.C <= result.C * (1 + 1e-12)
+
+
+def test_projection_stages_raise_beta_and_resume(boom, tmp_path):
+    """beta_schedule: stage 1 ends at its evaluation budget, stage 2 runs on; the result is a stage-2 design."""
+    from ddg_shell.topopt.mma import MMASettings, optimize
+
+    design = DesignField(boom.mesh, d=1.0)
+    settings = MMASettings(max_eval=14, beta_schedule=(1.0, 4.0), stage_eval=8)
+    result = optimize(TwoStateProblem(boom, design), 0.7, None, settings, out_dir=tmp_path, progress=None)
+    betas = [r["beta"] for r in result.records]
+    assert betas[:8] == [1.0] * 8 and set(betas[8:]) == {4.0} and len(betas) == 14
+    assert result.beta == 4.0 and design.beta == 4.0
+    assert result.feasible and result.volume <= 0.7 * (1 + 1e-3)
+    assert result.C < result.records[0]["C"]
+    # the best design is one of stage 2: its recorded C is among the stage-2 records
+    assert any(abs(r["C"] - result.C) < 1e-14 * result.C for r in result.records[8:])
+    fresh = DesignField(boom.mesh, d=1.0)
+    more = optimize(TwoStateProblem(boom, fresh), 0.7, None, MMASettings(max_eval=16, beta_schedule=(1.0, 4.0),
+                    stage_eval=8), out_dir=tmp_path, progress=None)
+    assert fresh.beta == 4.0 and [r["beta"] for r in more.records[14:]] == [4.0] * (more.evaluations - 14)
 
 
 def test_each_solve_starts_from_the_nearest_solved_design(boom):

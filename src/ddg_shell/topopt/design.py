@@ -19,7 +19,20 @@ matrix ``H`` (slab faces x design variables), rows summing to one, so
 The energy interpolation is eq. 5.1: the energy density times ``rho`` (``penal
 = 1``, the default); ``penal = p`` gives the SIMP factor ``rho^p`` as an
 option.  The volume constraint (eq. 5.9, applied locally to the slab) is
-``g_V = sum_e A_e rho_e / A_slab - V_f <= 0``, linear in ``xi``.
+``g_V = sum_e A_e rho_e / A_slab - V_f <= 0`` (linear in ``xi`` without projection).
+
+Projection (optional, ``beta > 0``): the filtered density ``rho~ = H xi`` is
+pushed towards 0/1 by the smoothed Heaviside step of Wang, Lazarov and Sigmund
+(2011), applied to ``s = (rho~ - rho_min) / (1 - rho_min)`` so that the bounds
+stay ``[rho_min, 1]``::
+
+    rho = rho_min + (1 - rho_min) (tanh(beta eta) + tanh(beta (s - eta)))
+                                  / (tanh(beta eta) + tanh(beta (1 - eta)))
+
+with threshold ``eta = 0.5``; ``beta -> 0`` recovers ``rho = rho~``.  The
+optimizer raises ``beta`` in stages (``MMASettings.beta_schedule``).  The
+chain rule gains the factor ``d rho / d rho~`` and the volume, taken on the
+projected densities, becomes nonlinear in ``xi``.
 
 Radius: by default ``2 x`` the mean edge length (the filter then spans the
 face's neighbours and their neighbours, enough to suppress checkerboards and
@@ -46,17 +59,23 @@ class DesignField:
     radius : filter radius in chart units (mm); default ``2 * mesh.mean_edge_length()``.
     rho_min : lower bound of the design variables.
     penal : interpolation exponent p (energy factor rho^p); spec eq. 5.1 is p = 1.
+    beta : projection sharpness (0: no projection); ``set_beta`` changes it.
+    eta : projection threshold in (0, 1).
     """
 
     def __init__(self, mesh: ShellMesh, d: float, radius: float | None = None, rho_min: float = 1e-2,
-                 penal: float = 1.0):
+                 penal: float = 1.0, beta: float = 0.0, eta: float = 0.5):
         if mesh.chart is None:
             raise ValueError("the design field needs a mesh with a flat chart (mesh.chart)")
         if not 0.0 < d <= 1.0:
             raise ValueError(f"design-region fraction d must be in (0, 1]; got {d}")
         if not 0.0 < rho_min < 1.0:
             raise ValueError(f"rho_min must be in (0, 1); got {rho_min}")
+        if not 0.0 < eta < 1.0:
+            raise ValueError(f"projection threshold eta must be in (0, 1); got {eta}")
         self.mesh, self.d, self.rho_min, self.penal = mesh, float(d), float(rho_min), float(penal)
+        self.eta = float(eta)
+        self.set_beta(beta)
         self.radius = 2.0 * mesh.mean_edge_length() if radius is None else float(radius)
         centroids = mesh.chart[mesh.faces].mean(axis=1)
         half_length = 0.5 * (mesh.chart[:, 0].max() - mesh.chart[:, 0].min())
@@ -86,7 +105,6 @@ class DesignField:
             raise ValueError("filter radius too small: some slab face has no design variable within it")
         self.H = sp.diags(1.0 / rows) @ W
         self.HT = self.H.T.tocsr()
-        self._vol_grad = self.HT @ (areas[self.slab] / self.slab_area)
 
     @property
     def n(self) -> int:
@@ -97,10 +115,27 @@ class DesignField:
         """Uniform design at the volume bound (feasible start)."""
         return np.full(self.n, float(np.clip(volume_fraction, self.rho_min, 1.0)))
 
+    def set_beta(self, beta: float) -> None:
+        """Projection sharpness (0 switches the projection off)."""
+        if not beta >= 0.0:
+            raise ValueError(f"projection beta must be >= 0; got {beta}")
+        self.beta = float(beta)
+
+    def _project(self, filtered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Slab densities and their derivative ``d rho / d rho~`` from the filtered field (both (S,))."""
+        if self.beta == 0.0:
+            return filtered, np.ones_like(filtered)
+        b, eta, lo = self.beta, self.eta, self.rho_min
+        s = (filtered - lo) / (1.0 - lo)
+        a = np.tanh(b * eta)
+        scale = (1.0 - lo) / (a + np.tanh(b * (1.0 - eta)))
+        t = np.tanh(b * (s - eta))
+        return lo + scale * (a + t), scale * b * (1.0 - t * t) / (1.0 - lo)
+
     def densities(self, xi: np.ndarray) -> np.ndarray:
-        """(F,) physical (filtered) densities: ``H xi`` on the slab, 1 elsewhere."""
+        """(F,) physical densities: the (projected) filter ``H xi`` on the slab, 1 elsewhere."""
         rho = np.ones(self.mesh.n_faces)
-        rho[self.slab] = self.H @ np.asarray(xi, dtype=np.float64)
+        rho[self.slab] = self._project(self.H @ np.asarray(xi, dtype=np.float64))[0]
         return rho
 
     def energy_factor(self, rho: np.ndarray) -> np.ndarray:
@@ -111,17 +146,20 @@ class DesignField:
         """(F,) ``d ln(rho^p) / d rho = p / rho``: turns a weighted face quantity into its rho-derivative."""
         return self.penal / rho
 
-    def pull_back(self, dJ_drho: np.ndarray) -> np.ndarray:
-        """Chain rule through the filter: (F,) ``dJ/drho`` -> (n,) ``dJ/dxi``."""
-        return self.HT @ np.asarray(dJ_drho)[self.slab]
+    def pull_back(self, dJ_drho: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """Chain rule through projection and filter at design ``xi``: (F,) ``dJ/drho`` -> (n,) ``dJ/dxi``."""
+        slope = self._project(self.H @ np.asarray(xi, dtype=np.float64))[1]
+        return self.HT @ (np.asarray(dJ_drho)[self.slab] * slope)
 
     def volume(self, xi: np.ndarray) -> float:
         """Slab volume fraction ``sum_e A_e rho_e / A_slab``."""
-        return float(self.face_area[self.slab] @ (self.H @ xi)) / self.slab_area
+        return float(self.face_area[self.slab] @ self.densities(xi)[self.slab]) / self.slab_area
 
-    def volume_gradient(self) -> np.ndarray:
-        """(n,) gradient of ``volume`` (constant: the volume is linear in xi)."""
-        return self._vol_grad.copy()
+    def volume_gradient(self, xi: np.ndarray) -> np.ndarray:
+        """(n,) gradient of ``volume`` at ``xi``."""
+        dV = np.zeros(self.mesh.n_faces)
+        dV[self.slab] = self.face_area[self.slab] / self.slab_area
+        return self.pull_back(dV, xi)
 
     def total_volume_fraction(self, xi: np.ndarray) -> float:
         """Material fraction of the whole strip (spec ``V_f d + (1 - d)`` at the bound)."""

@@ -43,6 +43,13 @@ from C 0.366 at the first feasible |M| <= 15 design to C 3.05 at |M| 1.5
 within 13 evaluations; in the form above, |M| <= 3: C 0.465 -> 0.80).  The restart gives it the
 feasible start CCSA is designed for.
 
+Projection stages: with ``beta_schedule`` set, the design field's Heaviside
+projection (``DesignField``) runs at each ``beta`` in turn; a stage ends when
+the stopping rules above fire or after ``stage_eval`` evaluations, and the
+next stage is a fresh nlopt run from the stage's best feasible design (its
+last design when none was feasible).  Only the last stage runs to the
+stopping rules and only its designs count as the result.
+
 Record: one JSON line per evaluation in ``DIR/record.jsonl`` (C, |M|, volume,
 constraint values, design change, Newton iterations, time) and, after every
 evaluation, ``DIR/state.npz`` (design, both equilibria, best feasible design so
@@ -65,6 +72,7 @@ from .problem import Evaluation, StateError, TwoStateProblem
 
 
 RESTART_FEASIBLE = "restart at the first feasible design"
+NEXT_STAGE = "next projection stage"
 
 
 @dataclass(frozen=True)
@@ -82,6 +90,8 @@ class MMASettings:
     window: int = 10
     stuck: int = 4
     restarts: int = 3
+    beta_schedule: tuple = ()
+    stage_eval: int = 30
 
 
 @dataclass
@@ -97,6 +107,7 @@ class OptimizationResult:
     records: list
     x_deployed: np.ndarray | None = None
     x_folded: np.ndarray | None = None
+    beta: float = 0.0
 
 
 def _stalled(records: list, settings: MMASettings) -> bool:
@@ -149,6 +160,20 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
                 if "best_xi" in f.files:
                     best = (float(f["best_C"]), f["best_xi"], f["best_x1"], f["best_x2"], float(f["best_M"]),
                             float(f["best_V"]))
+    stages = tuple(float(b) for b in settings.beta_schedule)
+    stage = {"index": 0, "start": 0}  # current projection stage and its first record
+    if stages and records:
+        beta = records[-1].get("beta", stages[0])
+        stage["index"] = int(np.argmin([abs(b - beta) for b in stages]))
+        stage["start"] = len(records)
+        while stage["start"] > 0 and records[stage["start"] - 1].get("beta") == beta:
+            stage["start"] -= 1
+    if stages:
+        design.set_beta(stages[stage["index"]])
+
+    def final_stage() -> bool:
+        return not stages or stage["index"] == len(stages) - 1
+
     T = None if moment_max is None else 0.5 * moment_max**2
     t_start = time.perf_counter()
     elapsed0 = records[-1]["time"] if records else 0.0
@@ -177,7 +202,7 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
         feasible = g_v <= settings.feasibility_tol and (g_m is None or g_m <= settings.feasibility_tol)
         rec = dict(eval=len(records) + 1, C=ev.C, M=ev.moment, volume=ev.volume, g_volume=g_v, g_moment=g_m,
                    change=change, feasible=bool(feasible), newton=list(ev.newton), refolded=ev.refolded,
-                   eval_time=ev.time, time=elapsed0 + time.perf_counter() - t_start)
+                   beta=design.beta, eval_time=ev.time, time=elapsed0 + time.perf_counter() - t_start)
         records.append(rec)
         if feasible and (best is None or ev.C < best[0]):
             best = (ev.C, xi.copy(), problem.x1.copy(), problem.x2.copy(), ev.moment, ev.volume)
@@ -195,7 +220,7 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             gm = "" if g_m is None else f", g_M {g_m:+.3e}"
             progress(f"  eval {rec['eval']:4d}: C {ev.C:.5f} mJ, |M| {ev.moment:7.3f} N mm, V {ev.volume:.4f} "
                      f"(g_V {g_v:+.2e}{gm}), change {change:.3e}, newton {ev.newton}, {ev.time:.1f} s")
-        stall = _stalled(records, settings)
+        stall = _stalled(records[stage["start"]:], settings)
         stuck = len(records) >= settings.stuck and all(r["change"] < 1e-12 for r in records[-settings.stuck:])
         strictly = g_v <= 0 and (g_m is None or g_m <= 0)
         if run_start["feasible"] is None:
@@ -211,27 +236,43 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             stop["reason"] = f"evaluation budget ({settings.max_eval}) spent"
         elif strictly and run_start["feasible"] is False:
             stop["reason"] = RESTART_FEASIBLE
+        if not final_stage() and (stop["reason"] is not None and not stop["reason"].startswith(("stuck", "restart"))
+                                  or len(records) - stage["start"] >= settings.stage_eval):
+            stop["reason"] = NEXT_STAGE if len(records) < settings.max_eval else stop["reason"]
 
-    for attempt in range(settings.restarts + 1):
+    attempt, restarts = 0, 0
+    while True:
         remaining = settings.max_eval - len(records)
-        if remaining <= 0 or (not attempt and records and records[-1]["feasible"]
+        if remaining <= 0 or (not attempt and records and records[-1]["feasible"] and final_stage()
                               and records[-1]["change"] < settings.xtol):
             break
         run_start.update(feasible=None, eval0=len(records))  # feasible: set by the run's first record
-        if attempt:
+        if stop["reason"] == NEXT_STAGE:
+            xi0 = (best[1] if best is not None else last["xi"]).copy()
+            best = None  # designs of the earlier stage are not designs of this one
+            cache.clear()
+            stage.update(index=stage["index"] + 1, start=len(records))
+            restarts = 0  # each stage may restart ``restarts`` times
+            design.set_beta(stages[stage["index"]])
+            if progress is not None:
+                progress(f"  projection stage {stage['index'] + 1}/{len(stages)}: beta {design.beta:g}")
+            stop["reason"] = None
+        elif attempt:
+            restarts += 1
             xi0 = last["xi"].copy()
             if progress is not None:
                 why = "first feasible design" if stop["reason"] == RESTART_FEASIBLE else "CCSA stuck at one design"
-                progress(f"  restart {attempt}: {why}; new asymptotes from there")
+                progress(f"  restart {restarts}: {why}; new asymptotes from there")
             stop["reason"] = None
             r = records[-1]  # the restart design (cached: not evaluated again)
             run_start["feasible"] = r["g_volume"] <= 0 and (r["g_moment"] is None or r["g_moment"] <= 0)
+        attempt += 1
         opt = nlopt.opt(getattr(nlopt, settings.algorithm), design.n)
         opt.set_lower_bounds(np.full(design.n, design.rho_min))
         opt.set_upper_bounds(np.ones(design.n))
         opt.set_initial_step(settings.move)
         opt.set_param("inner_maxeval", settings.inner_maxeval)
-        opt.set_maxeval(remaining + (1 if attempt else 0))  # a restart's first call is served from the cache
+        opt.set_maxeval(remaining + 1)  # a restart's first call is served from the cache
 
         def objective(xi, grad):
             if stop["reason"] is not None:
@@ -264,7 +305,10 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             pass
         except (StateError, RuntimeError) as err:
             stop["reason"] = f"stopped: {err}"
-        if not (stop["reason"].startswith("stuck") or stop["reason"] == RESTART_FEASIBLE):
+        if stop["reason"] == NEXT_STAGE:
+            continue
+        restartable = stop["reason"].startswith("stuck") or stop["reason"] == RESTART_FEASIBLE
+        if not restartable or restarts >= settings.restarts:
             break
     reason = stop["reason"] or "already converged (resumed record)"
     if reason == RESTART_FEASIBLE:
@@ -272,9 +316,9 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     elapsed = elapsed0 + time.perf_counter() - t_start
     if best is not None:
         C, xi, x1, x2, M, V = best
-        return OptimizationResult(xi, C, M, V, True, len(records), reason, elapsed, records, x1, x2)
+        return OptimizationResult(xi, C, M, V, True, len(records), reason, elapsed, records, x1, x2, design.beta)
     rec = records[-1] if records else dict(C=np.nan, M=np.nan, volume=np.nan)
     xi = last["xi"] if last["xi"] is not None else xi0
     return OptimizationResult(xi, rec["C"], rec["M"], rec["volume"], False, len(records), reason, elapsed,
-                              records, problem.x1, problem.x2)
+                              records, problem.x1, problem.x2, design.beta)
 

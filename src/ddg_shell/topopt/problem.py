@@ -223,14 +223,14 @@ class TwoStateProblem:
             K1 = self.cmap1.reduce_matrix(shell.hessian(res1.x))
             lam, _ = self.linear.solve(K1, self.cmap1.reduce_vector(boom.load.forces))
             v1 = -(self.cmap1.P @ lam).reshape(N, 3)
-            ev.dC = design.pull_back(log_d * shell.face_directional_derivatives(res1.x, v1))
+            ev.dC = design.pull_back(log_d * shell.face_directional_derivatives(res1.x, v1), xi)
             # folded: moment adjoint
             H2 = shell.hessian(res2.x)
             a = boom.moment_adjoint_source(res2.x, M)
             mu, _ = self.linear.solve(self.cmap2.reduce_matrix(H2), self.cmap2.reduce_vector(H2 @ a.ravel()))
             v2 = a - (self.cmap2.P @ mu).reshape(N, 3)
-            ev.dP = design.pull_back(log_d * shell.face_directional_derivatives(res2.x, v2))
-            ev.dV = design.volume_gradient()
+            ev.dP = design.pull_back(log_d * shell.face_directional_derivatives(res2.x, v2), xi)
+            ev.dV = design.volume_gradient(xi)
         ev.time = time.perf_counter() - t0
         ev.timings = dict(states=t_states, adjoint=ev.time - t_states)
         return ev

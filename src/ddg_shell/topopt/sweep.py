@@ -148,7 +148,7 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
         ok = res.feasible and (spec.moment_max is None or res.M <= spec.moment_max * (1 + MOMENT_TOL))
         result.update(status="ok" if ok else "infeasible", reason=res.reason, C=res.C, M=res.M, volume=res.volume,
                       total_volume=problem.design.total_volume_fraction(res.xi), evaluations=res.evaluations,
-                      optimizer_time=res.time)
+                      optimizer_time=res.time, beta=res.beta)
         np.savez_compressed(out / "design.npz", xi=res.xi, rho=problem.design.densities(res.xi),
                             x_deployed=res.x_deployed, x_folded=res.x_folded)
     result["time"] = time.perf_counter() - t0
