@@ -28,7 +28,30 @@ lanes, +12-15 % in |M|); p = 2 gives 0.359 (0.384) mJ, 20.3 N mm; p = 3 gives
 0.370 (0.396) mJ, 16.7 N mm (-20 % in |M|).  The suite uses ``PENAL = 2``, the
 exponent that matches both headline numbers; ``DesignField(penal=1)`` is the
 literal eq. 5.1.  This is a modelling choice the spec leaves open, stated in
-the report.
+the report.  The exponent moves the low-V_f moments the most, and Table 5.1
+pulls it two ways (filter 3 mm, d = 1.00, |M| in N mm against the spec's 21.0
+at V_f 0.90 and 9.0 at V_f 0.60):
+
+    p      h = 2 mm: V_f 0.90   V_f 0.60     h = 1 mm: V_f 0.90   V_f 0.60
+    2          20.0             10.9                   19.8 (-6 %)  11.1 (+24 %)
+    2.4        19.3              9.8                   18.8 (-11 %) 10.1 (+12 %)
+    2.5        19.1              9.6
+    3          17.9              9.0
+
+so an exponent that brings the V_f 0.60 cells within 15 % takes the headline
+|M| outside its 10 % (only a knife-edge p ~ 2.3 could meet both); the suite
+keeps p = 2, fixed from the headline pair before Table 5.1 was run.
+
+No projection: the optional Heaviside projection (``MMASettings.beta_schedule``)
+was tried on the h = 2 mm cells with beta = 1, 2, 4, 8 (25 evaluations per
+stage).  V_f 0.90, d 1.00: C 0.350 -> 0.342 mJ, |M| 20.0 -> 21.7 N mm; V_f
+0.60, d 1.00 (after the beta = 4 stage): C 0.460 -> 0.432 mJ, |M| 10.9 -> 10.8
+N mm, with continuous void lanes and no struts.  Crisper designs are stiffer in
+both states and do not close Table 5.1's |M| gap at low V_f, and each beta step
+costs a fold from the flat state on h = 1 mm (the folded warm start is lost),
+so the suite does not project.  A smaller filter does the same: r = 1.5 mm on
+h = 1 mm (V_f 0.60, d 1.00, 29 evaluations) gives C 0.437 mJ against 0.486
+with r = 3 mm (spec 0.501) and |M| 11.07 against 11.12 N mm (spec 9.0).
 
 Levels
 ------
@@ -39,11 +62,14 @@ Levels
   on ``TABLE_H`` (the headline mesh: the unconstrained headline cell is one
   of them); the constrained cells of Table 5.2 on ``TABLE52_H`` together with
   their unconstrained baselines on that mesh (the chains start from them).
-  With one worker on 2 shared cores: 1-5 min per cell at h = 2 mm; 80-400 s
-  per unconstrained cell at h = 1 mm (23-30 evaluations; 51 min for the 16
-  cells of Table 5.1, plus 6 min for the solid fold at h = 1 mm, computed
-  once); ~11 min for the constrained headline at h = 1 mm (69 evaluations);
-  ~6 h for Table 5.2 at h = 2 mm.
+  Per worker (one thread): 80-400 s per unconstrained cell at h = 1 mm
+  (23-30 evaluations; 51 min for the 16 cells of Table 5.1, plus 6 min for the
+  solid fold at h = 1 mm, computed once); ~11 min for the constrained headline
+  at h = 1 mm (69 evaluations); at h = 2 mm 13-78 s per baseline and 13-844 s
+  per constrained cell (a chain link near its feasibility limit refolds from
+  flat and runs to the evaluation budget), 2.5 h of worker time for the 94
+  constrained cells run (1.5 h on two workers, idle machine).  The whole
+  level: ~3.7 h of worker time, ~2 h on two workers.
   ``--cells`` (or ``DDG_SHELL_CH5_CELLS``, comma-separated keys) picks a subset;
   ``--list`` prints the keys.
 """
@@ -66,7 +92,7 @@ from ddg_shell.post import (Check, Column, SuiteResult, checks_table, markdown_t
 from ddg_shell.references.targets import thesis_targets
 from ddg_shell.topopt.design import DesignField
 from ddg_shell.topopt.mma import MMASettings
-from ddg_shell.topopt.sweep import CellSpec, run_sweep
+from ddg_shell.topopt.sweep import CellSpec, mesh_key, run_sweep
 from ddg_shell.topopt.tape import TapeBoom, TapeGeometry
 
 FILTER_RADIUS = 3.0  # mm: about 1/6 of the arc width; resolves the neutral-axis lanes at y ~ +-w/(2 sqrt 3)
@@ -322,6 +348,43 @@ def table_5_1(rows_by_key: dict, cells: list[CellSpec], h: float = TABLE_H) -> t
     return "\n".join(lines), checks
 
 
+def solid_fold_moment(root: Path, spec: CellSpec) -> float | None:
+    """|M| (N mm) of the solid tape's folded equilibrium on ``spec``'s mesh (``root/fold_<mesh>.npz``), or None."""
+    path = root / f"fold_{mesh_key(spec)}.npz"
+    if not path.exists():
+        return None
+    boom = TapeBoom(spec.geometry, spec.h)
+    boom.set_fold_angle(math.radians(spec.geometry.fold_deg))
+    with np.load(path) as f:
+        x = f["x"]
+    return float(np.linalg.norm(boom.fold_moment(x, boom.shell.gradient(x))))
+
+
+def moment_share_table(rows_by_key: dict, cells: list[CellSpec], solid_M: float, h: float = TABLE_H) -> str:
+    """Table 5.1's |M| as a share of each model's solid-tape fold moment: ours / the thesis's (its ch4 plateau)."""
+    ref = thesis_targets("ch5_topology_optimization")["table_5_1_unconstrained_C_mJ_over_M_Nmm"]
+    ds_ = thesis_targets("ch5_topology_optimization")["setup"]["design_regions_d"]
+    thesis_solid = thesis_targets("ch4_tape_spring")["opposite_sense"]["plateau_Nmm"]
+    lines = ["| V_f | " + " | ".join(f"d = {d:.2f}" for d in ds_) + " |", "|---|" + "---|" * len(ds_)]
+    for vf_key in sorted(ref, reverse=True):
+        vf = float(vf_key.split("_")[1])
+        row = []
+        for j, d in enumerate(ds_):
+            match = [c for c in cells if c.moment_max is None and c.Vf == vf and c.d == d and c.h == h]
+            r = rows_by_key.get(match[0].key) if match else None
+            if r is None or r.get("status") != "ok":
+                row.append("not run")
+                continue
+            ours, theirs = r["M"] / solid_M, ref[vf_key][j][1] / thesis_solid
+            row.append(f"{ours:.3f} / {theirs:.3f} ({relative_error(ours, theirs):+.0%})")
+        lines.append(f"| {vf:.2f} | " + " | ".join(row) + " |")
+    return (f"‖M‖ as a share of the solid tape's fold moment, ours / the thesis's (diagnostic, not a check): "
+            f"ours {solid_M:.2f} N mm (solid tape folded on this mesh), the thesis's {thesis_solid:g} N mm (its "
+            f"chapter-4 plateau on the same tape). The two models' solid folds differ by "
+            f"{relative_error(solid_M, thesis_solid):+.1%}; the remaining difference is the designs'.\n\n"
+            + "\n".join(lines) + "\n")
+
+
 def spec_table_5_2() -> dict:
     """Spec Table 5.2 parsed from the thesis text: {(bound, Vf, d): C or 'inactive'/'infeasible'}."""
     from ddg_shell.references.targets import thesis_targets_path
@@ -364,7 +427,25 @@ def table_5_2(rows_by_key: dict, cells: list[CellSpec]) -> str:
     cols = [Column("bound", "‖M‖max [N mm]", "g"), Column("Vf", "V_f", ".2f"), Column("d", "d", ".2f"),
             Column("status", "status"), Column("C", "C [mJ]", ".4f"), Column("M", "‖M‖ [N mm]", ".2f"),
             Column("spec", "spec C [mJ]"), Column("time", "run time [s]", ".0f")]
-    return markdown_table(rows, cols) + "\n"
+    return table_5_2_summary(rows) + "\n\n" + markdown_table(rows, cols) + "\n"
+
+
+def table_5_2_summary(rows: list[dict]) -> str:
+    """How the cells' status and C compare with the spec's Table 5.2 (one paragraph)."""
+    def spec_status(r):
+        return r["spec"] if r["spec"] in ("inactive", "infeasible", "—") else "ok"
+
+    pairs: dict = {}
+    for r in rows:
+        pairs[(r["status"], spec_status(r))] = pairs.get((r["status"], spec_status(r)), 0) + 1
+    both = [relative_error(r["C"], float(r["spec"])) for r in rows if r["status"] == "ok" and spec_status(r) == "ok"]
+    text = (f"{len(rows)} cells; status ours / spec: "
+            + ", ".join(f"{a} / {b}: {n}" for (a, b), n in sorted(pairs.items())) + ".")
+    if both:
+        text += (f" Where both have a design ({len(both)} cells), C differs from the spec's by "
+                 f"{np.median(both):+.1%} (median; range {min(both):+.1%} to {max(both):+.1%}); "
+                 f"{sum(abs(e) <= TABLE_TOL_C for e in both)} within {TABLE_TOL_C:.0%}.")
+    return text
 
 
 def headline_checks(unc: dict | None, con: dict | None, ref: dict, tol_c: float = TOL_C, tol_m: float = TOL_M,
@@ -510,7 +591,12 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     t51_coarse, _ = table_5_1(by_key, cells, TABLE52_H)
     sections += [f"## Table 5.1: unconstrained designs ({mesh_label(views, TABLE_H)}), measured / spec", "",
                  "Cells: **C [mJ] / ‖M‖ [N mm]** measured, then the spec's C / ‖M‖ and the relative differences "
-                 "(spec mesh: 16,800 vertices).", "", t51, "",
+                 "(spec mesh: 16,800 vertices).", "", t51, ""]
+    table_spec = next((c for c in cells if c.h == TABLE_H and c.moment_max is None), None)
+    solid_M = solid_fold_moment(root, table_spec) if table_spec is not None else None
+    if solid_M is not None:
+        sections += [moment_share_table(by_key, cells, solid_M), ""]
+    sections += [
                  f"The same cells on {mesh_label(views, TABLE52_H)} (the baselines of the Table 5.2 chains; "
                  "not checked):", "", t51_coarse, "",
                  f"## Table 5.2: moment-constrained cells run (h = {TABLE52_H:g} mm)", "",

@@ -35,7 +35,7 @@ SUITES = {
     "ch2": Suite("ch2_verification.py", 120, 3600),
     "ch3": Suite("ch3_photoactive.py", 500, 14400),
     "ch4": Suite("ch4_tape_spring.py", 60, 7200),
-    "ch5": Suite("ch5_topopt.py", 550, 30000),
+    "ch5": Suite("ch5_topopt.py", 550, 7200),
     "ch6": Suite("ch6_neb.py", 200, 3600),
     "stability": Suite("stability.py", 60, 900),
 }
