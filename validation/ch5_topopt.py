@@ -34,13 +34,14 @@ at V_f 0.90 and 9.0 at V_f 0.60):
 
     p      h = 2 mm: V_f 0.90   V_f 0.60     h = 1 mm: V_f 0.90   V_f 0.60
     2          20.0             10.9                   19.8 (-6 %)  11.1 (+24 %)
+    2.3                                                19.0 (-9 %)  10.4 (+16 %)
     2.4        19.3              9.8                   18.8 (-11 %) 10.1 (+12 %)
     2.5        19.1              9.6
     3          17.9              9.0
 
 so an exponent that brings the V_f 0.60 cells within 15 % takes the headline
-|M| outside its 10 % (only a knife-edge p ~ 2.3 could meet both); the suite
-keeps p = 2, fixed from the headline pair before Table 5.1 was run.
+|M| outside its 10 % (at best both sit on their bounds near p = 2.35); the
+suite keeps p = 2, fixed from the headline pair before Table 5.1 was run.
 
 No projection: the optional Heaviside projection (``MMASettings.beta_schedule``)
 was tried on the h = 2 mm cells with beta = 1, 2, 4, 8 (25 evaluations per
