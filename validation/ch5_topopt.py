@@ -33,6 +33,7 @@ pulls it two ways (filter 3 mm, d = 1.00, |M| in N mm against the spec's 21.0
 at V_f 0.90 and 9.0 at V_f 0.60):
 
     p      h = 2 mm: V_f 0.90   V_f 0.60     h = 1 mm: V_f 0.90   V_f 0.60
+    1          24.4             15.0
     2          20.0             10.9                   19.8 (-6 %)  11.1 (+24 %)
     2.3                                                19.0 (-9 %)  10.4 (+16 %)
     2.4        19.3              9.8                   18.8 (-11 %) 10.1 (+12 %)
