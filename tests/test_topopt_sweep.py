@@ -31,3 +31,17 @@ def test_two_cell_sweep_runs_on_dask_and_resumes(tmp_path):
     (tmp_path / base.key / "record.jsonl").unlink()
     again = run_sweep([base, tight], tmp_path, n_workers=1, progress=None)
     assert [r["C"] for r in again] == [by_key[base.key]["C"], by_key[tight.key]["C"]]
+
+
+def test_a_finished_cell_is_not_reused_for_another_interpolation(tmp_path):
+    from dataclasses import replace
+
+    from ddg_shell.topopt.sweep import run_cell
+
+    spec = CellSpec(Vf=0.7, d=1.0, h=4.0, geometry=TapeGeometry(L=60.0, fold_deg=20.0),
+                    settings=MMASettings(max_eval=3))
+    first = run_cell(spec, tmp_path)
+    assert first["penal"] == 1.0 and first["rho_min"] == spec.rho_min
+    assert run_cell(spec, tmp_path)["C"] == first["C"]  # same settings: the stored result
+    with pytest.raises(ValueError, match="penal 1 \\(asked 2\\)"):
+        run_cell(replace(spec, penal=2.0), tmp_path)

@@ -114,7 +114,7 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
     out = Path(root) / spec.key
     done = out / "result.json"
     if done.exists():
-        return json.loads(done.read_text())
+        return _check_settings(json.loads(done.read_text()), spec)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     problem = build(spec)
@@ -141,7 +141,7 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
         reason = f"equilibrium lost: {err}"
     result = dict(key=spec.key, Vf=spec.Vf, d=spec.d, moment_max=spec.moment_max, h=spec.h,
                   vertices=problem.boom.mesh.n_vertices, design_variables=problem.design.n,
-                  radius=problem.design.radius)
+                  radius=problem.design.radius, penal=spec.penal, rho_min=spec.rho_min)
     if res is None:
         result.update(status="infeasible", reason=reason, C=None, M=None, volume=None, evaluations=0)
     else:
@@ -153,6 +153,24 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
                             x_deployed=res.x_deployed, x_folded=res.x_folded)
     result["time"] = time.perf_counter() - t0
     atomic_write_text(done, json.dumps(result, indent=1))
+    return result
+
+
+def _check_settings(result: dict, spec: CellSpec) -> dict:
+    """A finished cell's result, if it ran with ``spec``'s interpolation, filter and bound on rho.
+
+    The cell key names (V_f, d, bound, h) only, so a root reused with another
+    ``penal``, ``radius`` or ``rho_min`` would otherwise hand back designs of
+    the other problem.  Results written before these fields were recorded
+    carry no ``penal`` / ``rho_min`` and are accepted.
+    """
+    wanted = dict(penal=spec.penal, rho_min=spec.rho_min)
+    if spec.radius is not None:
+        wanted["radius"] = spec.radius
+    clash = {k: (result[k], v) for k, v in wanted.items() if result.get(k) is not None and abs(result[k] - v) > 1e-12}
+    if clash:
+        detail = ", ".join(f"{k} {was:g} (asked {now:g})" for k, (was, now) in clash.items())
+        raise ValueError(f"cell {spec.key} under this root ran with {detail}; use another root or remove the cell")
     return result
 
 
