@@ -1,7 +1,5 @@
 """Chapter 5 report helpers on synthetic cells: the Table 5.2 comparison paragraph."""
 
-import pytest
-
 
 def test_table_5_2_summary_counts_status_pairs_and_compares_C(load_script):
     ch5 = load_script("validation/ch5_topopt.py")
@@ -15,4 +13,3 @@ def test_table_5_2_summary_counts_status_pairs_and_compares_C(load_script):
     # C against the spec where both have a design: -5 % and +12 %; median +3.5 %, one within 10 %
     assert "(2 cells)" in text and "+3.5% (median; range -5.0% to +12.0%)" in text
     assert text.endswith("1 within 10%.")
-    assert ch5.TABLE_TOL_C == pytest.approx(0.10)

@@ -84,6 +84,7 @@ import math
 import os
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -150,16 +151,23 @@ def select(cells: list[CellSpec], keys: str | None) -> list[CellSpec]:
 
 
 # ----------------------------------------------------------------------------- read-outs
+_BOOMS: dict = {}  # mesh_key -> TapeBoom: each mesh is generated once per report
+
+
+def tape_boom(spec: CellSpec) -> TapeBoom:
+    """The boom of ``spec``'s mesh, rebuilt once (deterministic generator); callers set its energy factor."""
+    key = mesh_key(spec)
+    if key not in _BOOMS:
+        _BOOMS[key] = TapeBoom(spec.geometry, spec.h)
+    return _BOOMS[key]
+
+
 class CellView:
     """A finished cell's result, design and states, with its mesh rebuilt (deterministic generator)."""
 
-    _booms: dict = {}
-
     def __init__(self, root: Path, result: dict, spec: CellSpec):
         self.result, self.spec = result, spec
-        if spec.h not in self._booms:
-            self._booms[spec.h] = TapeBoom(spec.geometry, spec.h)
-        self.boom = self._booms[spec.h]
+        self.boom = tape_boom(spec)
         self.design = DesignField(self.boom.mesh, spec.d, radius=spec.radius, rho_min=spec.rho_min, penal=spec.penal)
         path = root / spec.key / "design.npz"
         self.data = dict(np.load(path)) if path.exists() else None
@@ -322,29 +330,43 @@ def label(spec: CellSpec) -> str:
     return f"V_f {spec.Vf:.2f}, d {spec.d:.2f}, {b}"
 
 
-def table_5_1(rows_by_key: dict, cells: list[CellSpec], h: float = TABLE_H) -> tuple[str, list[Check]]:
-    """Measured next to spec Table 5.1 (C / |M|) for the unconstrained cells on mesh ``h`` that ran."""
+def table_5_1_grid(rows_by_key: dict, cells: list[CellSpec], h: float, heading: str):
+    """Walk spec Table 5.1 row by row: ``(header lines, [(vf, [(d, c_ref, m_ref, result or None), ...]), ...])``.
+
+    ``result`` is the finished unconstrained cell of (V_f, d) on mesh ``h`` (None unless it ran ``ok``);
+    ``heading`` labels the d columns.
+    """
     ref = thesis_targets("ch5_topology_optimization")["table_5_1_unconstrained_C_mJ_over_M_Nmm"]
     ds_ = thesis_targets("ch5_topology_optimization")["setup"]["design_regions_d"]
-    lines, checks = [], []
-    header = "| V_f | " + " | ".join(f"d = {d:.2f} (measured / spec)" for d in ds_) + " |"
-    lines += [header, "|---|" + "---|" * len(ds_)]
+    found = {(c.Vf, c.d): rows_by_key.get(c.key) for c in cells if c.moment_max is None and c.h == h}
+    rows = []
     for vf_key in sorted(ref, reverse=True):
         vf = float(vf_key.split("_")[1])
+        entries = []
+        for d, (c_ref, m_ref) in zip(ds_, ref[vf_key]):
+            r = found.get((vf, d))
+            entries.append((d, c_ref, m_ref, r if r is not None and r.get("status") == "ok" else None))
+        rows.append((vf, entries))
+    header = ["| V_f | " + " | ".join(f"d = {d:.2f}{heading}" for d in ds_) + " |", "|---|" + "---|" * len(ds_)]
+    return header, rows
+
+
+def table_5_1(rows_by_key: dict, cells: list[CellSpec], h: float = TABLE_H) -> tuple[str, list[Check]]:
+    """Measured next to spec Table 5.1 (C / |M|) for the unconstrained cells on mesh ``h`` that ran."""
+    lines, grid = table_5_1_grid(rows_by_key, cells, h, " (measured / spec)")
+    checks = []
+    for vf, entries in grid:
         cells_txt = []
-        for j, d in enumerate(ds_):
-            c_ref, m_ref = ref[vf_key][j]
-            match = [c for c in cells if c.moment_max is None and c.Vf == vf and c.d == d and c.h == h]
-            r = rows_by_key.get(match[0].key) if match else None
-            if r is None or r.get("status") != "ok":
+        for d, c_ref, m_ref, r in entries:
+            if r is None:
                 cells_txt.append(f"not run / {c_ref:.3f} / {m_ref:.1f}")
                 continue
-            cells_txt.append(f"**{r['C']:.3f} / {r['M']:.1f}** / {c_ref:.3f} / {m_ref:.1f} "
-                             f"({relative_error(r['C'], c_ref):+.0%}, {relative_error(r['M'], m_ref):+.0%})")
+            e_c, e_m = relative_error(r["C"], c_ref), relative_error(r["M"], m_ref)
+            cells_txt.append(f"**{r['C']:.3f} / {r['M']:.1f}** / {c_ref:.3f} / {m_ref:.1f} ({e_c:+.0%}, {e_m:+.0%})")
             checks.append(Check(f"Table 5.1 V_f {vf:.2f}, d {d:.2f} (h = {h:g})",
                                 f"C within {TABLE_TOL_C:.0%}, ‖M‖ within {TABLE_TOL_M:.0%}",
-                                f"C {r['C']:.3f} ({relative_error(r['C'], c_ref):+.1%}), ‖M‖ {r['M']:.1f} ({relative_error(r['M'], m_ref):+.1%})",
-                                bool(abs(relative_error(r["C"], c_ref)) <= TABLE_TOL_C and abs(relative_error(r["M"], m_ref)) <= TABLE_TOL_M),
+                                f"C {r['C']:.3f} ({e_c:+.1%}), ‖M‖ {r['M']:.1f} ({e_m:+.1%})",
+                                bool(abs(e_c) <= TABLE_TOL_C and abs(e_m) <= TABLE_TOL_M),
                                 reference=c_ref, value=r["C"], mesh=f"{r['vertices']} vertices", seconds=r["time"]))
         lines.append(f"| {vf:.2f} | " + " | ".join(cells_txt) + " |")
     return "\n".join(lines), checks
@@ -355,7 +377,8 @@ def solid_fold_moment(root: Path, spec: CellSpec) -> float | None:
     path = root / f"fold_{mesh_key(spec)}.npz"
     if not path.exists():
         return None
-    boom = TapeBoom(spec.geometry, spec.h)
+    boom = tape_boom(spec)
+    boom.set_energy_factor(np.ones(boom.mesh.n_faces))
     boom.set_fold_angle(math.radians(spec.geometry.fold_deg))
     with np.load(path) as f:
         x = f["x"]
@@ -364,20 +387,15 @@ def solid_fold_moment(root: Path, spec: CellSpec) -> float | None:
 
 def moment_share_table(rows_by_key: dict, cells: list[CellSpec], solid_M: float, h: float = TABLE_H) -> str:
     """Table 5.1's |M| as a share of each model's solid-tape fold moment: ours / the thesis's (its ch4 plateau)."""
-    ref = thesis_targets("ch5_topology_optimization")["table_5_1_unconstrained_C_mJ_over_M_Nmm"]
-    ds_ = thesis_targets("ch5_topology_optimization")["setup"]["design_regions_d"]
     thesis_solid = thesis_targets("ch4_tape_spring")["opposite_sense"]["plateau_Nmm"]
-    lines = ["| V_f | " + " | ".join(f"d = {d:.2f}" for d in ds_) + " |", "|---|" + "---|" * len(ds_)]
-    for vf_key in sorted(ref, reverse=True):
-        vf = float(vf_key.split("_")[1])
+    lines, grid = table_5_1_grid(rows_by_key, cells, h, "")
+    for vf, entries in grid:
         row = []
-        for j, d in enumerate(ds_):
-            match = [c for c in cells if c.moment_max is None and c.Vf == vf and c.d == d and c.h == h]
-            r = rows_by_key.get(match[0].key) if match else None
-            if r is None or r.get("status") != "ok":
+        for d, _, m_ref, r in entries:
+            if r is None:
                 row.append("not run")
                 continue
-            ours, theirs = r["M"] / solid_M, ref[vf_key][j][1] / thesis_solid
+            ours, theirs = r["M"] / solid_M, m_ref / thesis_solid
             row.append(f"{ours:.3f} / {theirs:.3f} ({relative_error(ours, theirs):+.0%})")
         lines.append(f"| {vf:.2f} | " + " | ".join(row) + " |")
     return (f"‖M‖ as a share of the solid tape's fold moment, ours / the thesis's (diagnostic, not a check): "
@@ -437,9 +455,7 @@ def table_5_2_summary(rows: list[dict]) -> str:
     def spec_status(r):
         return r["spec"] if r["spec"] in ("inactive", "infeasible", "—") else "ok"
 
-    pairs: dict = {}
-    for r in rows:
-        pairs[(r["status"], spec_status(r))] = pairs.get((r["status"], spec_status(r)), 0) + 1
+    pairs = Counter((r["status"], spec_status(r)) for r in rows)
     both = [relative_error(r["C"], float(r["spec"])) for r in rows if r["status"] == "ok" and spec_status(r) == "ok"]
     text = (f"{len(rows)} cells; status ours / spec: "
             + ", ".join(f"{a} / {b}: {n}" for (a, b), n in sorted(pairs.items())) + ".")

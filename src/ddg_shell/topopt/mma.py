@@ -236,9 +236,10 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             stop["reason"] = f"evaluation budget ({settings.max_eval}) spent"
         elif strictly and run_start["feasible"] is False:
             stop["reason"] = RESTART_FEASIBLE
-        if not final_stage() and (stop["reason"] is not None and not stop["reason"].startswith(("stuck", "restart"))
-                                  or len(records) - stage["start"] >= settings.stage_eval):
-            stop["reason"] = NEXT_STAGE if len(records) < settings.max_eval else stop["reason"]
+        converged = stop["reason"] is not None and not stop["reason"].startswith(("stuck", "restart"))
+        stage_spent = len(records) - stage["start"] >= settings.stage_eval
+        if not final_stage() and len(records) < settings.max_eval and (converged or stage_spent):
+            stop["reason"] = NEXT_STAGE
 
     attempt, restarts = 0, 0
     while True:
