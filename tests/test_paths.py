@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from ddg_shell.errors import CheckpointMismatch
 from ddg_shell import paths
 from ddg_shell.paths.forces import improved_tangents, neb_forces
 
@@ -157,7 +158,8 @@ def test_refine_saddle_converges_quadratically(mb, mb_states):
     np.testing.assert_allclose(result.q, qs, atol=1e-10)
 
 
-def test_checkpoint_of_another_problem_is_not_resumed(mb, mb_states, tmp_path):
+def test_checkpoint_of_another_problem_is_refused_or_discarded(mb, mb_states, tmp_path):
+    """A band checkpoint of another energy raises CheckpointMismatch naming the file; "discard" starts afresh."""
     qa, qc, _ = mb_states
     path = tmp_path / "band.npz"
     paths.NudgedElasticBand(mb, paths.interpolate(qa, qc, 7), k_spring=100.0).relax(
@@ -168,7 +170,11 @@ def test_checkpoint_of_another_problem_is_not_resumed(mb, mb_states, tmp_path):
             return super().energy(q) + 1.0
 
     band = paths.NudgedElasticBand(Shifted(), paths.interpolate(qa, qc, 7), k_spring=100.0)
-    with pytest.raises(ValueError, match="do not match"):
-        band.load(path)
-    result = band.relax(paths.FIRE(dt=2e-3, max_step=0.02), tol=1e-4, max_iter=20000, checkpoint=path, resume=True)
+    with pytest.raises(CheckpointMismatch, match=r"band\.npz: the problem differs .*changed: problem"):
+        band.relax(paths.FIRE(dt=2e-3, max_step=0.02), tol=1e-4, max_iter=20000, checkpoint=path, resume=True)
+    stiffer = paths.NudgedElasticBand(mb, paths.interpolate(qa, qc, 7), k_spring=200.0)
+    with pytest.raises(CheckpointMismatch, match="changed: k_spring"):
+        stiffer.load(path)
+    result = band.relax(paths.FIRE(dt=2e-3, max_step=0.02), tol=1e-4, max_iter=20000, checkpoint=path,
+                        resume="discard")
     assert result.converged and result.iterations > 50  # started afresh

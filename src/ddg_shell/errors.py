@@ -15,3 +15,11 @@ class MaterialError(DDGShellError, ValueError):
 
 class ConstraintError(DDGShellError, ValueError):
     """A boundary condition refers to missing nodes or conflicts with another."""
+
+
+class CheckpointError(DDGShellError, ValueError):
+    """A checkpoint or saved result cannot be used: truncated or corrupt; the message names the file."""
+
+
+class CheckpointMismatch(CheckpointError):
+    """A checkpoint was written for another problem (mesh, material, forms, constraints or settings differ)."""

@@ -14,8 +14,14 @@ velocity is zeroed when it switches on (the force field changes abruptly).
 
 Progress: one line every ``print_every`` iterations.  Checkpoints:
 ``save(path)`` writes an ``.npz`` (band, energies, iteration, climbing state,
-optimizer state, history) every ``checkpoint_every`` iterations and at the
-end; ``relax(..., resume=True)`` continues from an existing checkpoint.
+optimizer state, history) atomically every ``checkpoint_every`` iterations
+and at the end; ``relax(..., resume=True)`` continues from an existing
+checkpoint.  A checkpoint is keyed on a fingerprint
+(``checkpoint.fingerprint``) of the problem, the initial band, the spring
+stiffness, the climbing switch, the projector and the optimizer's type: one
+written for another problem raises ``CheckpointMismatch`` naming the file
+and what differs (``resume="discard"`` or ``DDG_SHELL_RESUME=discard``
+starts afresh and overwrites it), a corrupt one ``CheckpointError``.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checkpoint import fingerprint, resume_from, save_checkpoint
 from .forces import arc_length, neb_forces
 from .optimizers import InertialOptimizer, _energy_gradient
 
@@ -107,6 +114,7 @@ class NudgedElasticBand:
         if project is not None:
             images[1:-1] = project(images[1:-1])
         self.images = images
+        self.initial_images = images.copy()  # the band this relaxation started from (keys its checkpoints)
         self.k_spring = float(k_spring)
         self.climb = bool(climb)
         self._evaluate = _energy_gradient(problem)
@@ -142,7 +150,7 @@ class NudgedElasticBand:
     def relax(self, optimizer: InertialOptimizer, *, tol: float = 1e-4, max_iter: int = 20000,
               climb_after: int | None = None, climb_below: float | None = None, print_every: int = 0,
               checkpoint: str | Path | None = None, checkpoint_every: int = 1000,
-              resume: bool = False, label: str = "NEB") -> NEBResult:
+              resume: bool | str = False, label: str = "NEB") -> NEBResult:
         """Relax the band until ``max_k |sigma_k| <= tol`` (force units).
 
         Parameters
@@ -154,19 +162,18 @@ class NudgedElasticBand:
             iterations / once the residual is below this (default: ``climb_below = 10 tol``).
         print_every : progress line every so many iterations (0: silent).
         checkpoint : ``.npz`` path written every ``checkpoint_every`` iterations and at the end.
-        resume : if ``checkpoint`` exists, continue from it (band, iteration, optimizer state).
+        resume : True (or "check"): if ``checkpoint`` exists and was written for this band's problem,
+            continue from it (band, iteration, optimizer state); a checkpoint of another problem raises
+            ``CheckpointMismatch``.  "discard": start afresh, overwriting it.  False: start afresh.
         label : prefix of the progress lines.
         """
         t0 = time.perf_counter()
         if climb_below is None and climb_after is None:
             climb_below = 10.0 * tol
-        if resume and checkpoint is not None and Path(checkpoint).exists():
-            try:
-                self.load(checkpoint, optimizer)
-                if print_every:
-                    print(f"  {label}: resumed from {checkpoint} at iteration {self.iteration}", flush=True)
-            except ValueError as err:  # another problem's band: start afresh (it will be overwritten)
-                print(f"  {label}: not resuming: {err}", flush=True)
+        if resume and checkpoint is not None and self.load(checkpoint, optimizer,
+                                                           "check" if resume is True else resume):
+            if print_every:
+                print(f"  {label}: resumed from {checkpoint} at iteration {self.iteration}", flush=True)
         spent_before = self.elapsed
         force = self.forces()
         f_max = float(np.linalg.norm(force, axis=1).max())
@@ -231,46 +238,43 @@ class NudgedElasticBand:
               f"highest image {int(np.argmax(self.energies))}{ci}, dt = {optimizer.dt:.3g}", flush=True)
 
     # ------------------------------------------------------------ checkpoints
+    def fingerprint(self, optimizer: InertialOptimizer | None = None) -> dict:
+        """``checkpoint.fingerprint`` of what defines this relaxation (module docstring)."""
+        return fingerprint(problem=self.problem, initial_images=self.initial_images, k_spring=self.k_spring,
+                           climb=self.climb, project=self.project, optimizer=type(optimizer).__qualname__)
+
     def save(self, path, optimizer: InertialOptimizer | None = None):
-        """Write the band (and optimizer state) to ``path`` (``.npz``)."""
+        """Write the band (and optimizer state) to ``path`` (``.npz``, atomically)."""
         state = optimizer.state() if optimizer is not None else {}
-        opt = {f"opt_{k}": np.asarray(v) for k, v in state.items()}
-        hist = {f"hist_{k}": np.asarray(v) for k, v in self.history.items()}
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.stem + ".tmp.npz")
-        np.savez(tmp, images=self.images, energies=self.energies, iteration=self.iteration,
-                 k_spring=self.k_spring, climbing_on=self.climbing_on,
-                 climb_started=-1 if self.climb_started is None else self.climb_started, elapsed=self.elapsed,
-                 optimizer=getattr(optimizer, "name", ""), **opt, **hist)
-        tmp.replace(path)
+        arrays = dict(images=self.images, energies=self.energies)
+        arrays.update({f"opt_{k}": np.asarray(v) for k, v in state.items()})
+        arrays.update({f"hist_{k}": np.asarray(v) for k, v in self.history.items()})
+        meta = dict(problem=self.fingerprint(optimizer), iteration=self.iteration, k_spring=self.k_spring,
+                    climbing_on=self.climbing_on, climb_started=self.climb_started, elapsed=self.elapsed,
+                    optimizer=getattr(optimizer, "name", ""))
+        save_checkpoint(path, arrays, meta)
 
-    def load(self, path, optimizer: InertialOptimizer | None = None):
-        """Restore the band (and optimizer state) saved by ``save``.
+    def load(self, path, optimizer: InertialOptimizer | None = None, resume: str = "check") -> bool:
+        """Restore the band (and optimizer state) saved by ``save``; False when there is nothing to resume.
 
-        Raises ValueError, leaving the band untouched, when the checkpoint's
-        shape differs or its stored energies are not this problem's energies
-        of its images (relative 1e-9): a band of another problem or mesh.
+        ``path`` missing, or ``resume="discard"`` (or ``DDG_SHELL_RESUME=discard``): False, band untouched.
+        Raises ``CheckpointMismatch`` (naming the file and what differs), leaving the band untouched, when
+        the checkpoint was written for another problem, band, spring stiffness, projector or optimizer,
+        and ``CheckpointError`` when it is corrupt.
         """
-        with np.load(path) as data:
-            images, stored = data["images"], data["energies"]
-            if images.shape != self.images.shape:
-                raise ValueError(f"checkpoint band has shape {images.shape}, expected {self.images.shape}")
-            energies = np.array([self._evaluate(q)[0] for q in images])
-            scale = float(np.abs(stored).max()) or 1.0
-            if not np.allclose(energies, stored, rtol=1e-9, atol=1e-12 * scale):
-                raise ValueError("the checkpoint's energies do not match this problem's energies of its images "
-                                 f"(max difference {np.nanmax(np.abs(energies - stored)):.3e})")
-            self.images = images.copy()
-            self.energies = energies
-            self.iteration = int(data["iteration"])
-            self.climbing_on = bool(data["climbing_on"])
-            started = int(data["climb_started"])
-            self.climb_started = None if started < 0 else started
-            self.elapsed = float(data["elapsed"]) if "elapsed" in data.files else 0.0  # older checkpoints: unknown
-            self.history = {k[5:]: list(data[k]) for k in data.files if k.startswith("hist_")}
-            if optimizer is not None:
-                state = {k[4:]: data[k] for k in data.files if k.startswith("opt_")}
-                if state:
-                    optimizer.load_state(state)
+        saved = resume_from(path, self.fingerprint(optimizer), resume)
+        if saved is None:
+            return False
+        data, meta = saved
+        self.images = data["images"].copy()
+        self.energies = np.array([self._evaluate(q)[0] for q in self.images])
+        self.iteration = int(meta["iteration"])
+        self.climbing_on = bool(meta["climbing_on"])
+        self.climb_started = meta["climb_started"]
+        self.elapsed = float(meta["elapsed"])
+        self.history = {k[5:]: list(v) for k, v in data.items() if k.startswith("hist_")}
+        state = {k[4:]: v for k, v in data.items() if k.startswith("opt_")}
+        if optimizer is not None and state:
+            optimizer.load_state(state)
         self.gradients = None
+        return True

@@ -14,7 +14,13 @@ a converged state.
 With ``checkpoint=path`` the driver saves, atomically after every converged
 step, the step controller, the parameter values, the recorded scalars and the
 current state; started again with the same path it resumes from there and
-produces the same curve as an uninterrupted run.
+produces the same curve as an uninterrupted run.  The checkpoint is keyed on
+a fingerprint (``checkpoint.fingerprint``) of the problem with the parameter
+set to ``start`` (mesh, material, every form's and constraint's arrays and
+scalars), of ``x_init`` and of the continuation settings: a checkpoint of
+another problem raises ``CheckpointMismatch`` naming the file and what
+differs (``resume="discard"`` or ``DDG_SHELL_RESUME=discard`` recomputes
+instead), a corrupt one ``CheckpointError``.
 """
 
 from __future__ import annotations
@@ -22,12 +28,11 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from ..checkpoint import load_checkpoint, save_checkpoint
+from ..checkpoint import fingerprint, resume_from, save_checkpoint
 from .newton import SolveResult, reference_positions, solve
 
 _log = logging.getLogger(__name__)
@@ -69,7 +74,7 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                  step: float, *, x_init=None, min_step: float | None = None, max_step: float | None = None,
                  grow_after: int = 3, grow_factor: float = 2.0, stations: bool = True,
                  record: Callable | None = None, solve_options: dict | None = None,
-                 keep_states: bool = True, checkpoint=None, predictor: str = "secant",
+                 keep_states: bool = True, checkpoint=None, resume: str = "check", predictor: str = "secant",
                  verbose: bool = False) -> ContinuationResult:
     """March the parameter from ``start`` to ``stop``.
 
@@ -78,7 +83,7 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     set_parameter : callable(value)
         Applies a parameter value to the (mutable) forms / constraints.
     forms, constraints : as for ``solve``.
-    start, stop, step : the range and the nominal step (> 0; direction from start to stop).
+    start, stop, step : the range (finite) and the nominal step (finite, > 0; direction from start to stop).
     x_init : initial state (default reference).
     min_step : smallest step before giving up (default ``step / 2**10``).
     max_step : largest step (default ``step``).
@@ -87,14 +92,16 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     record : callable(x, result, value) -> dict of scalars stored per step.
     solve_options : keyword arguments for ``solve``.
     keep_states : keep every converged ``x`` in the steps (memory: 24 N bytes per step).
-    checkpoint : path of an ``.npz`` checkpoint written after every step; resumed from if present.
+    checkpoint : path of an ``.npz`` checkpoint written after every step; resumed from if present and
+        written for the same problem and settings (module docstring).
+    resume : "check" (default: resume a matching checkpoint, refuse another problem's) or "discard"
+        (ignore an existing checkpoint and overwrite it).
     predictor : "secant" (default) starts Newton from the linear extrapolation of the last two
         converged states, falling back to the last state if that solve fails; "previous" starts
         from the last state.
     verbose : print one line per step.
     """
-    if not step > 0:
-        raise ValueError("step must be positive")
+    _check_range(start, stop, step, min_step, max_step)
     t0 = time.perf_counter()
     direction = 1.0 if stop >= start else -1.0
     span = abs(stop - start)
@@ -110,11 +117,17 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     if predictor not in ("secant", "previous"):
         raise ValueError("predictor must be 'secant' or 'previous'")
     x_prev, trial_prev = None, None
-    run_id = dict(start=float(start), stop=float(stop), step=float(step))
-    if checkpoint is not None and Path(checkpoint).exists():
-        arrays, meta = load_checkpoint(checkpoint)
-        if meta["run"] != run_id:
-            raise ValueError(f"checkpoint {checkpoint} belongs to another run ({meta['run']}); remove it")
+    problem = None
+    saved = None
+    if checkpoint is not None:
+        set_parameter(start)  # the problem as it is at the start of the range (the parameter's own value aside)
+        settings = dict(start=start, stop=stop, step=step, min_step=min_step, max_step=max_step,
+                        grow_after=grow_after, grow_factor=grow_factor, stations=stations, predictor=predictor,
+                        solve_options=plain_options(opts))
+        problem = fingerprint(forms=forms, constraints=constraints, x_init=x_init, settings=settings)
+        saved = resume_from(checkpoint, problem, resume)
+    if saved is not None:
+        arrays, meta = saved
         done, h, successes, failures = meta["done"], meta["h"], meta["successes"], meta["failures"]
         x = arrays["x"]
         if "x_prev" in arrays:
@@ -149,7 +162,7 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                 successes = 0
             if checkpoint is not None:
                 save_checkpoint(checkpoint, {"x": x, "x_prev": x_prev}, dict(
-                    run=run_id, done=done, h=h, successes=successes, failures=failures, trial_prev=trial_prev,
+                    problem=problem, done=done, h=h, successes=successes, failures=failures, trial_prev=trial_prev,
                     values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
         else:
             failures += 1
@@ -162,6 +175,22 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                                           f"{start + direction * done:.6g} ({res.reason})",
                                           time.perf_counter() - t0, failures, x)
     return ContinuationResult(steps, True, "reached the end of the range", time.perf_counter() - t0, failures, x)
+
+
+def _check_range(start, stop, step, min_step, max_step) -> None:
+    """ValueError unless the range is finite and the steps are finite and positive."""
+    if not (np.isfinite(start) and np.isfinite(stop)):
+        raise ValueError(f"continuation range must be finite; got start {start}, stop {stop}")
+    for name, value in (("step", step), ("min_step", min_step), ("max_step", max_step)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive finite number; got {value}")
+
+
+def plain_options(options: dict) -> dict:
+    """Solver options for a fingerprint: numbers, strings and arrays as they are, other objects
+    (linear-solver instances, callables) by their type name (their state is not part of the problem)."""
+    return {k: (v if isinstance(v, (bool, int, float, str, np.ndarray, type(None))) else type(v).__qualname__)
+            for k, v in options.items()}
 
 
 def _report(verbose: bool, message: str) -> None:
