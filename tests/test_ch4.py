@@ -14,6 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from ddg_shell.errors import CheckpointMismatch
 from ddg_shell.references import tape_spring as ts
 
 VALIDATION = Path(__file__).resolve().parents[1] / "validation" / "ch4_tape_spring.py"
@@ -82,18 +83,61 @@ def test_material_curvatures_of_the_rest_tape(ch4, setup):
     assert abs(np.median(kappa[interior, 0])) < 1e-3 / setup["R"]
 
 
-def test_branch_cache_is_reused_only_on_the_same_mesh(ch4, setup, tmp_path, monkeypatch):
-    """DDG_SHELL_RESUME=1 reuses a saved branch of the same mesh and range, and recomputes on another mesh."""
+def test_branch_cache_is_reused_only_for_the_same_problem(ch4, setup, tmp_path, monkeypatch):
+    """DDG_SHELL_RESUME=1 reuses a saved branch of the same problem; another E is refused, naming the file;
+    DDG_SHELL_RESUME=discard recomputes it."""
     tape = ch4.Tape(dict(setup, L=60.0), 4.0, "opposite")
     schedule = dict(step=0.5, max_step=0.5, min_step=0.5 / 64, stations=True)
     first = ch4.run_branch(tape, "c", 0.0, 0.5, schedule, tmp_path)
-    cache = tmp_path / "branch_c.npz"
-    assert ch4.Branch.load(cache).mesh_digest == ch4.mesh_digest(tape.mesh)
+    assert not (tmp_path / "checkpoints" / "branch_c.npz").exists()  # superseded by the finished branch
     monkeypatch.setenv("DDG_SHELL_RESUME", "1")
     assert ch4.run_branch(tape, "c", 0.0, 0.5, schedule, tmp_path).time == first.time  # loaded, not rerun
-    first.mesh_digest = "0" * 40  # as if saved on another mesh with the same vertex count
-    first.save(cache)
-    assert ch4.run_branch(tape, "c", 0.0, 0.5, schedule, tmp_path).mesh_digest == ch4.mesh_digest(tape.mesh)
+    softer = ch4.Tape(dict(setup, L=60.0, E=0.5 * setup["E"]), 4.0, "opposite")
+    with pytest.raises(CheckpointMismatch, match=r"branch_c\.npz: the problem differs .*material\.E"):
+        ch4.run_branch(softer, "c", 0.0, 0.5, schedule, tmp_path)
+    monkeypatch.setenv("DDG_SHELL_RESUME", "discard")
+    again = ch4.run_branch(softer, "c", 0.0, 0.5, schedule, tmp_path)
+    assert again.M[-1] == pytest.approx(0.5 * first.M[-1], rel=1e-3)  # recomputed: M scales with E
+
+
+def test_interrupted_branch_resumes_mid_way(ch4, setup, tmp_path, monkeypatch):
+    """A branch interrupted after 3 of 6 steps resumes from its checkpoint (DDG_SHELL_RESUME=1): same curve
+    and kept states as an uninterrupted run (to solver round-off), with fewer Newton solves."""
+    cont = importlib.import_module("ddg_shell.solvers.continuation")  # the module (the package exports the function)
+    solves = []
+
+    def counted(*args, **kwargs):
+        solves.append(1)
+        return real_solve(*args, **kwargs)
+
+    real_solve = cont.solve
+    monkeypatch.setattr(cont, "solve", counted)
+    tape = ch4.Tape(dict(setup, L=60.0), 4.0, "opposite")
+    schedule = dict(step=0.5, max_step=0.5, min_step=0.5 / 64, stations=True)
+    keep = ch4.keep_opposite
+    straight = ch4.run_branch(tape, "s", 0.0, 3.0, schedule, tmp_path, keep=keep)
+    n_straight, solves[:] = len(solves), []
+    real_record = tape.record
+
+    def interrupted(x, res, theta):
+        if len(solves) > 3:
+            raise KeyboardInterrupt  # as a SIGINT after the third converged step
+        return real_record(x, res, theta)
+
+    monkeypatch.setattr(tape, "record", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ch4.run_branch(tape, "r", 0.0, 3.0, schedule, tmp_path, keep=keep)
+    assert not (tmp_path / "branch_r.npz").exists() and (tmp_path / "checkpoints" / "branch_r.npz").exists()
+    monkeypatch.setattr(tape, "record", real_record)
+    monkeypatch.setenv("DDG_SHELL_RESUME", "1")
+    solves[:] = []
+    resumed = ch4.run_branch(tape, "r", 0.0, 3.0, schedule, tmp_path, keep=keep)
+    assert len(straight.theta) == len(resumed.theta) == 6 and 0 < len(solves) < n_straight
+    for key in ("theta", "M", "energy"):
+        np.testing.assert_allclose(resumed.data[key], straight.data[key], rtol=1e-9, atol=1e-12)
+    assert sorted(resumed.states) == sorted(straight.states)
+    for i in straight.states:
+        np.testing.assert_allclose(resumed.states[i], straight.states[i], rtol=0, atol=1e-9)
 
 
 def test_hysteresis_of_a_rectangular_loop(ch4):

@@ -32,8 +32,8 @@ from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.active import analytic, plate_reference, scenes, shape, staggered
 from ddg_shell.active import kappa0 as k0
 from ddg_shell.active.sweep import IntensitySweep, SweepResult
-from ddg_shell.post import (Check, Column, SuiteResult, checks_table, is_monotone, pyplot, save_figure, write_state,
-                            write_table)
+from ddg_shell.post import (Check, Column, SuiteResult, checks_table, is_monotone, pyplot, save_figure, write_figure,
+                            write_state, write_table)
 
 
 @dataclass(frozen=True)
@@ -572,9 +572,9 @@ def coupling_section(out, scene, res, timer):
     runner = IntensitySweep(scene.model, scene.forms, scene.constraints)
     defaults = dict(runner.solve_options)
     rows = []
-    for label, opts in (("variational, loose (rtol 1e-5, decrement 1e-8)", dict(rtol=1e-5, decrement_rtol=1e-8)),
+    for label, opts in (("variational, loose (rtol 1e-5)", dict(rtol=1e-5)),
                         ("variational, default", {}),
-                        ("variational, tight (rtol 1e-12, decrement 1e-16)", dict(rtol=1e-12, decrement_rtol=1e-16))):
+                        ("variational, tight (rtol 1e-12)", dict(rtol=1e-12))):
         runner.solve_options = {**defaults, **opts}
         r = runner.solve_at(I, start)
         rows.append(dict(scheme=label, dx=float(np.abs(r.x - base.x).max()), E=scene.forms.energy(r.x),
@@ -716,8 +716,7 @@ def plot_shapes(path, mesh, items):
         ax2.set_yticks([])
         fig.colorbar(tp, ax=ax2, shrink=0.7, label="z")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    write_figure(fig, path, dpi=110)
 
 
 def plot_critical(path, psis, ic, ref):
@@ -760,8 +759,7 @@ def plot_cross_sections(path, mesh, x_sim, x_an, axis, h):
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    write_figure(fig, path, dpi=120)
 
 
 def plot_energy(path, curves):
@@ -785,8 +783,7 @@ def plot_energy(path, curves):
         ax.grid(True, which="both", alpha=0.3)
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    write_figure(fig, path, dpi=120)
 
 
 def plot_eigen(path, curves):
@@ -829,8 +826,7 @@ def plot_sunflower(path, rows):
     ax.grid(True, alpha=0.3)
     fig.legend(fontsize=7, loc="upper center")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 if __name__ == "__main__":

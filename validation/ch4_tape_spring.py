@@ -49,10 +49,14 @@ the last state alone, the post-buckling steps need 20-50 Newton iterations and
 repeated halvings (7.3 deg after 250 s of CPU, against 29 deg after 480 s with
 the secant), and the branch reached differs (M = 53 instead of 46 N mm at 7.2 deg).
 
-Long runs write their curve as they go (``DIR/ch4/progress_*.csv``) and each
-finished branch to ``DIR/ch4/branch_*.npz``; with ``DDG_SHELL_RESUME=1`` a
-finished branch found there (same mesh, same range) is reused instead of
-recomputed.  ``python validation/ch4_tape_spring.py branch ...`` computes one
+Long runs write their curve as they go (``DIR/ch4/progress_*.csv``), a
+continuation checkpoint after every converged step
+(``DIR/ch4/checkpoints/branch_*.npz``) and each finished branch to
+``DIR/ch4/branch_*.npz``; with ``DDG_SHELL_RESUME=1`` a finished branch found
+there is reused and an interrupted one resumes from its last converged step,
+both only for the same problem (mesh, material, constraints, range and
+schedule: a saved branch of another problem raises ``CheckpointMismatch``);
+``DDG_SHELL_RESUME=discard`` recomputes and overwrites them.  ``python validation/ch4_tape_spring.py branch ...`` computes one
 branch (to run meshes in separate processes); see ``main``.  CPU time of the
 full level (measured, one thread): opposite h = 2 / 1.4 / 1 / 0.7 mm, load and
 unload, 100 / 175 / 355 / 835 s; equal sense h = 1.4 mm: default solver 480 s
@@ -71,7 +75,6 @@ parts in parallel, each under an hour there, and assemble:
 
 
 import argparse
-import hashlib
 import json
 import math
 import os
@@ -84,11 +87,13 @@ import numpy as np
 import scipy.sparse as sp
 
 import ddg_shell as ds
+from ddg_shell.checkpoint import fingerprint, resume_env, resume_from, save_checkpoint
 from ddg_shell.references.targets import thesis_targets_path
-from ddg_shell.post import pyplot, save_figure, write_state
+from ddg_shell.post import pyplot, save_figure, write_figure, write_state
 from ddg_shell.post.report import (Check, Column, SuiteResult, checks_table, markdown_table, relative_error,
                                    write_table)
 from ddg_shell.references import tape_spring as wuest
+from ddg_shell.solvers.continuation import remove_checkpoint
 from ddg_shell.solvers.linear import LinearSolver, get_linear_solver
 
 # ----------------------------------------------------------------------------- levels
@@ -281,7 +286,7 @@ class Branch:
     time: float
     states: dict = field(default_factory=dict)
     x_final: np.ndarray | None = None
-    mesh_digest: str = ""  # ``mesh_digest`` of the mesh the states live on ("" in caches written before it)
+    problem: dict = field(default_factory=dict)  # ``checkpoint.fingerprint`` of the run (``branch_problem``)
 
     @property
     def theta(self) -> np.ndarray:
@@ -292,20 +297,30 @@ class Branch:
         return self.data["M"]
 
     def save(self, path: Path) -> None:
+        """Write the branch to ``path`` (compressed ``.npz``, atomically)."""
         meta = dict(name=self.name, h=self.h, n_vertices=self.n_vertices, start=self.start, stop=self.stop,
                     completed=self.completed, reason=self.reason, failed_solves=self.failed_solves,
-                    time=self.time, state_index=sorted(self.states), mesh_digest=self.mesh_digest)
+                    time=self.time, state_index=sorted(self.states), problem=self.problem)
         arrays = {f"data_{k}": v for k, v in self.data.items()}
         arrays.update({f"state_{i}": x for i, x in self.states.items()})
-        np.savez_compressed(path, meta=json.dumps(meta), x_final=self.x_final, **arrays)
+        if self.x_final is not None:
+            arrays["x_final"] = self.x_final
+        save_checkpoint(path, arrays, meta, compressed=True)
 
     @classmethod
-    def load(cls, path: Path) -> "Branch":
-        with np.load(path) as f:
-            meta = json.loads(str(f["meta"]))
-            data = {k[5:]: f[k] for k in f.files if k.startswith("data_")}
-            states = {i: f[f"state_{i}"] for i in meta.pop("state_index")}
-            return cls(data=data, states=states, x_final=f["x_final"], **meta)
+    def from_checkpoint(cls, arrays: dict, meta: dict) -> "Branch":
+        """The branch in a checkpoint written by ``save`` (``checkpoint.load_checkpoint``'s pair)."""
+        data = {k[5:]: v for k, v in arrays.items() if k.startswith("data_")}
+        states = {i: arrays[f"state_{i}"] for i in meta.pop("state_index")}
+        return cls(data=data, states=states, x_final=arrays.get("x_final"), **meta)
+
+
+def branch_problem(tape: Tape, start: float, stop: float, schedule: dict, x_init, keep, plain: bool) -> dict:
+    """``checkpoint.fingerprint`` of a branch run: the tape at ``start`` (mesh, shell, constraints), the
+    range (deg), schedule, initial state, state selection and solver mode."""
+    tape.set_angle(math.radians(start))
+    return fingerprint(shell=tape.shell, constraints=tape.constraints, x_init=x_init, keep=keep,
+                       settings=dict(start=start, stop=stop, schedule=schedule, plain=plain, max_newton=MAX_NEWTON))
 
 
 class ProgressLog:
@@ -335,18 +350,21 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
     solve each step by plain Newton-Raphson (``ds.solve(plain=True)``: full
     steps, no shift; it converges to saddles too) instead of the default
     energy-decreasing iteration.  The converged
-    curve is written step by step to ``out/progress_<name>.csv``.  With
-    ``DDG_SHELL_RESUME=1`` a finished branch saved as ``out/branch_<name>.npz``
-    with the same mesh and range is loaded instead.
+    curve is written step by step to ``out/progress_<name>.csv`` and checkpointed after every step to
+    ``out/checkpoints/branch_<name>.npz``.  With ``DDG_SHELL_RESUME=1`` a finished branch saved as
+    ``out/branch_<name>.npz`` is loaded instead and an interrupted one resumes from its checkpoint, both
+    only when saved for this problem (``branch_problem``; another problem's raises ``CheckpointMismatch``
+    naming the file).  Otherwise (or with ``DDG_SHELL_RESUME=discard``) the branch is recomputed and both
+    files overwritten.
     """
     cache = out / f"branch_{name}.npz"
-    digest = mesh_digest(tape.mesh)
-    if os.environ.get("DDG_SHELL_RESUME") == "1" and cache.exists():
-        branch = Branch.load(cache)
-        if ((branch.n_vertices, branch.start, branch.stop) == (tape.mesh.n_vertices, start, stop)
-                and branch.mesh_digest in ("", digest)):
-            print(f"  [{name}] reusing {cache}")
-            return branch
+    checkpoint = out / "checkpoints" / f"branch_{name}.npz"
+    problem = branch_problem(tape, start, stop, schedule, x_init, keep, plain)
+    resume = "check" if resume_env() == "1" else "discard"
+    saved = resume_from(cache, problem, resume)
+    if saved is not None:
+        print(f"  [{name}] reusing {cache}")
+        return Branch.from_checkpoint(*saved)
     log = ProgressLog(out / f"progress_{name}.csv", name)
 
     def record(x, res, value):
@@ -359,7 +377,7 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
     run = ds.continuation(tape.set_angle, tape.shell, tape.constraints, rad(start), rad(stop),
                           rad(schedule["step"]), x_init=x_init, min_step=rad(schedule["min_step"]),
                           max_step=rad(schedule["max_step"]), grow_after=schedule.get("grow_after", 3),
-                          stations=schedule["stations"], record=record,
+                          stations=schedule["stations"], record=record, checkpoint=checkpoint, resume=resume,
                           solve_options=dict(linear_solver=make_solver(), max_iter=MAX_NEWTON, plain=plain))
     data = {k: np.array([s.record[k] for s in run.steps], dtype=float) for k in RECORD_KEYS}
     x_final = run.steps[-1].x if run.steps else (tape.mesh.X if x_init is None else x_init)
@@ -369,12 +387,13 @@ def run_branch(tape: Tape, name: str, start: float, stop: float, schedule: dict,
         reason = (f"no converged step beyond θ = {last:.4f}° per end: {run.reason} "
                   f"(continuation parameter in rad)")
     branch = Branch(name, tape.h, tape.mesh.n_vertices, start, stop, data, run.completed, reason,
-                    run.failed_solves, run.time, x_final=x_final, mesh_digest=digest)
+                    run.failed_solves, run.time, x_final=x_final, problem=problem)
     if keep is not None and run.steps:
         branch.states = {int(i): run.steps[int(i)].x for i in keep(branch.theta, branch.M)}
     if not run.completed:
         print(f"  [{name}] STOPPED: {reason}", flush=True)
     branch.save(cache)
+    remove_checkpoint(checkpoint)  # the finished branch supersedes it
     return branch
 
 
@@ -404,14 +423,7 @@ def thesis_protocol_branch(tape: Tape, name: str, stop: float, out: Path) -> Bra
               + (second.reason if not second.completed else f"reached {stop:g}°"))
     return Branch(name, tape.h, tape.mesh.n_vertices, 0.0, stop, data, second.completed, reason,
                   first.failed_solves + second.failed_solves, first.time + second.time, states=states,
-                  x_final=second.x_final, mesh_digest=second.mesh_digest)
-
-
-def mesh_digest(mesh) -> str:
-    """SHA-1 of a mesh's rest positions and faces: a cached branch is reused only on the same mesh."""
-    h = hashlib.sha1(np.ascontiguousarray(mesh.X, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    return h.hexdigest()
+                  x_final=second.x_final, problem=second.problem)
 
 
 def opposite_schedule(setup: dict) -> dict:
@@ -751,8 +763,7 @@ def plot_states(path: Path, tape: Tape, states: list[tuple[str, np.ndarray]], fo
     axs[1, 0].set_title(f"fold region, |x - {fold_x:.0f}| < 4R", fontsize=8, loc="left")
     fig.colorbar(cm.ScalarMappable(Normalize(0, vmax), "viridis"), ax=axs.ravel().tolist(), shrink=0.6,
                  label="|Δ dihedral| [rad]")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    write_figure(fig, path, dpi=120)
 
 
 def plot_moment_rotation(path, load, unload, plateau, refs, title):
@@ -790,8 +801,7 @@ def plot_mesh_convergence(path, loads: list[Branch], target_peak: float):
     bx.grid(True, alpha=0.3, which="both")
     bx.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 def plot_fold_curvatures(path, fold: FoldGeometry, tape: Tape, post: FoldGeometry | None, theta: float):
@@ -820,8 +830,7 @@ def plot_fold_curvatures(path, fold: FoldGeometry, tape: Tape, post: FoldGeometr
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 def plot_equal(path, eq: Branch, default: Branch, scan: list[dict]):
@@ -849,8 +858,7 @@ def plot_equal(path, eq: Branch, default: Branch, scan: list[dict]):
         bx.grid(True, alpha=0.3)
         bx.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 def plot_combined(path, opp: Branch, eq: Branch, tape_opp: Tape, tape_eq: Tape):
@@ -886,8 +894,7 @@ def plot_combined(path, opp: Branch, eq: Branch, tape_opp: Tape, tape_eq: Tape):
         _draw_shell(sub, tape.mesh, x, strain, max(np.percentile(strain, 99.5), 1e-6), view=(25.0, -60.0))
         sub.set_title(label, fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    write_figure(fig, path, dpi=120)
 
 
 def plot_wuest(path, sec: wuest.TapeSection, mx: wuest.MaxwellResult, plateau: float | None):

@@ -91,7 +91,7 @@ from pathlib import Path
 import numpy as np
 
 from ddg_shell.post import (Check, Column, SuiteResult, checks_table, markdown_table, pyplot, relative_error,
-                            write_state)
+                            write_figure, write_state)
 from ddg_shell.references.targets import thesis_targets
 from ddg_shell.topopt.design import DesignField
 from ddg_shell.topopt.mma import MMASettings
@@ -253,8 +253,7 @@ def plot_headline(path: Path, views: list[CellView]):
     for i, v in enumerate(views):
         ax = fig.add_axes([0.08 + 0.47 * i, 0.04, 0.4, 0.56])
         _draw_folded(ax, v, f"folded (side view x-z), {label(v.spec)}")
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 def plot_history(path: Path, views: list[CellView]):
@@ -270,8 +269,7 @@ def plot_history(path: Path, views: list[CellView]):
     a2.set_ylabel("|M| [N mm]")
     a1.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    write_figure(fig, path, dpi=110)
 
 
 def plot_pareto(path: Path, rows: list[dict]):
@@ -291,8 +289,7 @@ def plot_pareto(path: Path, rows: list[dict]):
     ax.set_ylabel("C [mJ]")
     ax.set_title("compliance vs folded moment (squares: unconstrained)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    write_figure(fig, path, dpi=110)
 
 
 def plot_gallery(path: Path, views: list[CellView], title: str):
@@ -304,8 +301,7 @@ def plot_gallery(path: Path, views: list[CellView], title: str):
         _draw_top(ax, v, f"|M|max = {b}: C = {v.result['C']:.4f} mJ, |M| = {v.result['M']:.2f} N mm")
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    write_figure(fig, path, dpi=110)
 
 
 def plot_lanes(path: Path, view: CellView, lanes: dict):
@@ -320,8 +316,7 @@ def plot_lanes(path: Path, view: CellView, lanes: dict):
     ax.legend(fontsize=7)
     ax.set_title(f"I-beam reading, {label(view.spec)}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    write_figure(fig, path, dpi=110)
 
 
 # ----------------------------------------------------------------------------- tables and checks

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..post.plots import pyplot, save_figure
+from ..post.plots import pyplot, save_figure, write_figure
 
 
 def surface_grid(path, panels: list[dict], *, title: str = "", color_label: str = "z [mm]") -> None:
@@ -49,8 +49,7 @@ def surface_grid(path, panels: list[dict], *, title: str = "", color_label: str 
     fig.colorbar(cm.ScalarMappable(norm=norm, cmap="coolwarm"), cax=cax, label=color_label)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    write_figure(fig, path, dpi=110)
 
 
 def band_energy_plot(path, series: list[dict], *, title: str = "") -> None:
@@ -111,5 +110,4 @@ def sweep_plot(path, series: list[dict], *, xlabel: str, ylabel: str, title: str
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..checkpoint import atomic_write_text
 from .report import Column, SuiteResult, markdown_table
 
 INDEX_COLUMNS = [Column("suite", "suite"), Column("case", "case"), Column("reference", "reference"),
@@ -70,6 +71,5 @@ def write_index(root: Path, results: list[SuiteResult], levels: dict, total_s: f
         "A verdict compares the measured value with the acceptance bound of the chapter's issue; "
         "'not run' means the level does not include the mesh or case the check needs.", "",
         suites, "", "## Every case", "", markdown_table(index_rows(results, root), INDEX_COLUMNS), ""])
-    root.mkdir(parents=True, exist_ok=True)
-    (root / "index.md").write_text(text)
+    atomic_write_text(root / "index.md", text)
     return text

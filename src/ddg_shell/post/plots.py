@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checkpoint import atomic_path
 from .report import observed_order
 
 
@@ -24,6 +25,15 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def write_figure(fig, path, dpi: int = 130) -> None:
+    """Save ``fig`` to ``path`` atomically (format from the suffix, e.g. PNG) and close it."""
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi)
+    finally:
+        pyplot().close(fig)
 
 
 def _draw_series(ax, series: dict, color) -> None:
@@ -101,8 +111,7 @@ def save_figure(fig, ax, path, *, legend_fontsize: int = 7, dpi: int = 130, grid
     ax.grid(True, which=grid_which, alpha=0.3)
     ax.legend(fontsize=legend_fontsize)
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    pyplot().close(fig)
+    write_figure(fig, path, dpi)
 
 
 def trajectory_plot(path, series: list[dict], *, reference: float = 1.0, xlabel: str = "vertices",
@@ -130,8 +139,7 @@ def trajectory_plot(path, series: list[dict], *, reference: float = 1.0, xlabel:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 def deformed_shape_plot(path, mesh, x: np.ndarray, *, magnify: float = 1.0, values: np.ndarray | None = None,
@@ -171,8 +179,7 @@ def surface_plot(path, points: np.ndarray, faces: np.ndarray, face_values: np.nd
     ax.set_title(title, fontsize=9)
     fig.colorbar(surf, ax=ax, shrink=0.6, label=label)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 def profile_plot(path, s, w, *, reference=None, xlabel: str = "x", ylabel: str = "w", title: str = "",

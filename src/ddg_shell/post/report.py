@@ -3,17 +3,22 @@
 A table is a list of row dicts plus a list of ``Column``s saying which key to
 show, under which header and in which format.  Markdown gets the formatted
 values; CSV gets every value at full precision so the figures can be re-read.
+Every file is written atomically (``checkpoint.atomic_write_text``): an
+interrupted run leaves the previous file or none, never half a file.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ..checkpoint import atomic_write_text, read_json
 
 
 @dataclass(frozen=True)
@@ -84,12 +89,12 @@ class SuiteResult:
         """Write this result (and the ``level`` it ran at) as JSON, so a summary index can be rebuilt later."""
         data = dict(name=self.name, level=level, seconds=self.seconds, report=str(self.report),
                     checks=[{k: _plain(v) for k, v in vars(c).items()} for c in self.checks])
-        Path(path).write_text(json.dumps(data, indent=1))
+        atomic_write_text(path, json.dumps(data, indent=1))
 
     @classmethod
     def load(cls, path) -> tuple["SuiteResult", str]:
-        """The result saved by ``save`` and its level."""
-        data = json.loads(Path(path).read_text())
+        """The result saved by ``save`` and its level (``CheckpointError`` naming a corrupt file)."""
+        data = read_json(path)
         checks = [Check(**c) for c in data["checks"]]
         return cls(data["name"], checks, data["seconds"], Path(data["report"])), data["level"]
 
@@ -124,12 +129,13 @@ def markdown_table(rows: list[dict], columns: list[Column]) -> str:
 
 
 def write_csv(rows: list[dict], columns: list[Column], path) -> None:
-    """Write ``rows`` as CSV with the column keys as header (full-precision values)."""
-    with open(path, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow([c.key for c in columns])
-        for row in rows:
-            writer.writerow(["" if row.get(c.key) is None else repr(_plain(row.get(c.key))) for c in columns])
+    """Write ``rows`` as CSV with the column keys as header (full-precision values), atomically."""
+    buffer = io.StringIO(newline="")
+    writer = csv.writer(buffer)
+    writer.writerow([c.key for c in columns])
+    for row in rows:
+        writer.writerow(["" if row.get(c.key) is None else repr(_plain(row.get(c.key))) for c in columns])
+    atomic_write_text(path, buffer.getvalue())
 
 
 def _plain(value):
@@ -144,7 +150,7 @@ def write_table(rows: list[dict], columns: list[Column], stem) -> str:
     """
     stem = Path(stem)
     text = markdown_table(rows, columns)
-    stem.with_name(stem.name + ".md").write_text(text + "\n")
+    atomic_write_text(stem.with_name(stem.name + ".md"), text + "\n")
     write_csv(rows, columns, stem.with_name(stem.name + ".csv"))
     return text
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checkpoint import atomic_path
 from ..mesh.io import write_vtu
 
 
@@ -31,8 +32,9 @@ def write_state(path, shell, x: np.ndarray, point_data: dict | None = None, cell
     """Write state ``x`` (N, 3) of ``shell`` to ``path`` as VTU with the standard fields plus any extra ones.
 
     ``point_data`` / ``cell_data``: extra per-vertex / per-face fields (name -> array); a name that repeats a
-    standard field replaces it.
+    standard field replaces it.  Written atomically (a temporary file renamed over ``path``).
     """
     cells = state_fields(shell, x)
     cells.update(cell_data or {})
-    write_vtu(path, shell.mesh, x, point_data=point_data, cell_data=cells)
+    with atomic_path(path) as tmp:
+        write_vtu(tmp, shell.mesh, x, point_data=point_data, cell_data=cells)

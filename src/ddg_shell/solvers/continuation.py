@@ -13,8 +13,9 @@ a converged state.
 
 With ``checkpoint=path`` the driver saves, atomically after every converged
 step, the step controller, the parameter values, the recorded scalars and the
-current state; started again with the same path it resumes from there and
-produces the same curve as an uninterrupted run.  The checkpoint is keyed on
+current state (with ``keep_states``, each converged state once, in
+``<checkpoint>.states/``); started again with the same path it resumes from
+there and produces the same curve and states as an uninterrupted run.  The checkpoint is keyed on
 a fingerprint (``checkpoint.fingerprint``) of the problem with the parameter
 set to ``start`` (mesh, material, every form's and constraint's arrays and
 scalars), of ``x_init`` and of the continuation settings: a checkpoint of
@@ -26,13 +27,15 @@ instead), a corrupt one ``CheckpointError``.
 from __future__ import annotations
 
 import logging
+import shutil
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from ..checkpoint import fingerprint, resume_from, save_checkpoint
+from ..checkpoint import fingerprint, load_npz, resume_from, save_checkpoint, save_npz
 from .newton import SolveResult, reference_positions, solve
 
 _log = logging.getLogger(__name__)
@@ -53,6 +56,9 @@ class ContinuationStep:
 
 @dataclass
 class ContinuationResult:
+    """Converged ``steps``, whether the range was completed and why it stopped, the wall ``time`` (s; for a
+    resumed run it includes the earlier runs, from the checkpoint) and the number of failed solves."""
+
     steps: list
     completed: bool
     reason: str
@@ -117,22 +123,26 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
     if predictor not in ("secant", "previous"):
         raise ValueError("predictor must be 'secant' or 'previous'")
     x_prev, trial_prev = None, None
+    earlier = 0.0  # wall time of the runs this one resumes (s)
     problem = None
     saved = None
     if checkpoint is not None:
         set_parameter(start)  # the problem as it is at the start of the range (the parameter's own value aside)
         settings = dict(start=start, stop=stop, step=step, min_step=min_step, max_step=max_step,
                         grow_after=grow_after, grow_factor=grow_factor, stations=stations, predictor=predictor,
-                        solve_options=plain_options(opts))
+                        keep_states=keep_states, solve_options=plain_options(opts))
         problem = fingerprint(forms=forms, constraints=constraints, x_init=x_init, settings=settings)
         saved = resume_from(checkpoint, problem, resume)
     if saved is not None:
         arrays, meta = saved
         done, h, successes, failures = meta["done"], meta["h"], meta["successes"], meta["failures"]
+        earlier = meta["elapsed"]
         x = arrays["x"]
         if "x_prev" in arrays:
             x_prev, trial_prev = arrays["x_prev"], meta["trial_prev"]
-        steps = [ContinuationStep(v, None, None, r) for v, r in zip(meta["values"], meta["records"])]
+        states = [load_npz(_state_file(checkpoint, i))["x"] if keep_states else None
+                  for i in range(len(meta["values"]))]
+        steps = [ContinuationStep(v, xs, None, r) for v, xs, r in zip(meta["values"], states, meta["records"])]
         if steps:
             set_parameter(steps[-1].value)
         _log.info("resumed continuation from %s at step %d", checkpoint, len(steps))
@@ -161,9 +171,11 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                 h = min(h * grow_factor, max_step)
                 successes = 0
             if checkpoint is not None:
+                if keep_states:
+                    save_npz(_state_file(checkpoint, len(steps) - 1), {"x": x})
                 save_checkpoint(checkpoint, {"x": x, "x_prev": x_prev}, dict(
-                    problem=problem, done=done, h=h, successes=successes, failures=failures, trial_prev=trial_prev,
-                    values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
+                    problem=problem, elapsed=earlier + time.perf_counter() - t0, done=done, h=h,
+                    successes=successes, failures=failures, trial_prev=trial_prev, values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
         else:
             failures += 1
             successes = 0
@@ -173,8 +185,24 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                 set_parameter(start + direction * done)
                 return ContinuationResult(steps, False, f"step fell below min_step {min_step:.3g} at "
                                           f"{start + direction * done:.6g} ({res.reason})",
-                                          time.perf_counter() - t0, failures, x)
-    return ContinuationResult(steps, True, "reached the end of the range", time.perf_counter() - t0, failures, x)
+                                          earlier + time.perf_counter() - t0, failures, x)
+    return ContinuationResult(steps, True, "reached the end of the range", earlier + time.perf_counter() - t0,
+                              failures, x)
+
+
+def remove_checkpoint(path) -> None:
+    """Delete a continuation checkpoint and its saved states (nothing happens when there are none)."""
+    Path(path).unlink(missing_ok=True)
+    shutil.rmtree(_states_dir(path), ignore_errors=True)
+
+
+def _states_dir(checkpoint) -> Path:
+    return Path(f"{checkpoint}.states")
+
+
+def _state_file(checkpoint, index: int) -> Path:
+    """Where the converged state of step ``index`` of a checkpointed run is kept (``.npz``, written once)."""
+    return _states_dir(checkpoint) / f"step_{index:06d}.npz"
 
 
 def _check_range(start, stop, step, min_step, max_step) -> None:
