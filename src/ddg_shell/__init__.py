@@ -8,7 +8,7 @@ form, with exact gradients and Hessians.  See README.md for a walk-through.
 from . import constraints, mesh, post, solvers
 from .constraints import (Clamp, ConstraintMap, PrescribedRotation, RigidBlock, RigidTranslation, band_nodes,
                           reaction_forces, reaction_moment)
-from .errors import ConstraintError, DDGShellError, MaterialError, MeshError
+from .errors import ConstraintError, DDGShellError, MaterialError, MechanismWarning, MeshError
 from .forms import Form, FormSum, NodalLoad, ShellEnergy, Springs
 from .materials import Material
 from .mesh import ShellMesh
@@ -18,6 +18,6 @@ __all__ = [
     "mesh", "constraints", "solvers", "post", "ShellMesh", "Material", "Form", "FormSum", "ShellEnergy", "NodalLoad",
     "Springs", "Clamp", "RigidBlock", "RigidTranslation", "PrescribedRotation", "ConstraintMap", "band_nodes",
     "reaction_forces", "reaction_moment", "solve", "SolveResult", "continuation",
-    "DDGShellError", "MeshError", "MaterialError", "ConstraintError",
+    "DDGShellError", "MeshError", "MaterialError", "ConstraintError", "MechanismWarning",
 ]
 __version__ = "0.1.0"

@@ -4,39 +4,70 @@ Globalization and safeguards
 ----------------------------
 * Backtracking (Armijo) line search on the total energy; a trial state with an
   infinite energy (an inverted face, a folded-over neighbour) is rejected, so
-  the returned state is always the last accepted, finite one.
+  every iterate is finite.
 * Energy differences below round-off (``1e-12`` of the energy's magnitude) are
   not trusted near convergence: there a full step is accepted when it halves
   the residual.
-* Indefinite reduced Hessian (past a buckling point): when the SuperLU
-  factorization reports negative pivots, or the Newton step is not a descent
-  direction, the system is shifted, ``K + mu I`` with ``mu`` starting at
-  ``1e-6`` of the mean diagonal and growing tenfold until the shifted matrix
-  has no negative pivots and gives a descent step (modified Newton).  Near a
-  stable minimum K is positive definite and the iteration is plain Newton,
-  which converges quadratically.
-* Convergence: ``|P^T g|_2 <= max(atol, rtol * force_scale)`` with the force
-  scale, by default, the larger of ``|P^T f_ext|`` and the initial residual;
-  or, once the residual is below ``stagnation_rtol * force_scale`` or ten times
-  its round-off floor ``|K dx_ulp|`` (``dx_ulp`` random of size eps |x|), when a
-  Newton step no longer halves it (its round-off floor: stiff thin shells
-  cannot reach ``rtol = 1e-8`` in double precision); or when the Newton
-  decrement ``-dq . r`` is below ``1e-14`` of the energy's magnitude (scale-free:
-  the round-off floor of a thin shell's residual sits far above ``rtol`` times
-  a load that scales with t^3).
+* Indefinite reduced Hessian (past a buckling point): when the factorization
+  reports negative pivots, or the Newton step is not a descent direction, the
+  system is shifted, ``K + mu I`` with ``mu`` starting at ``1e-6`` of the mean
+  diagonal and growing tenfold until the shifted matrix has no negative
+  pivots and gives a descent step (modified Newton).  Near a stable minimum K
+  is positive definite and the iteration is plain Newton, which converges
+  quadratically.
+
+Convergence: a promise
+----------------------
+``converged=True`` means one thing: the reduced residual at the returned
+state is at most ``tolerance``,
+
+    |P^T g(x)|_2 <= tolerance = max(atol, rtol * force_scale, floor),
+
+with a force scale and a floor that cannot grow with the error:
+
+* ``force_scale`` (default) is the largest of the dead loads ``|P^T f_ext|``,
+  the reduced internal force of the problem at its reference configuration
+  ``|P^T g_int(X_ref)|`` (the load a spontaneous curvature imposes) and the
+  reactions ``|g|`` on the constrained DOFs at the iterate tested (prescribed
+  motions: at a converged state, the reactions at the solution).  It is not
+  the starting residual: a secant predictor or a prescribed-rotation jump
+  makes that 10^3-10^4 times the load.
+* ``floor = floor_factor * |K_ref dx|`` is the residual's round-off floor: the
+  reduced Hessian at the reference times a random step of size eps
+  ``max |X_ref|`` (positions are only known that well).  Stiff thin shells
+  cannot get below it in double precision; it is fixed per problem.
+
+Any other stop is ``converged=False`` with a reason: the iteration cap; a
+line search that cannot decrease the energy; stagnation (see below) above
+the tolerance.  A failed solve returns its best
+iterate (the smallest residual), not its last.
+
+Mechanisms
+----------
+Before iterating, ``solve`` looks for rigid-body modes that the constraints
+leave free and the reference Hessian does not resist
+(``mechanisms.free_rigid_modes``: no supports, a part cut free, a vertex in no
+face, a single row of clamped nodes acting as a hinge).  When the dead load
+does work on such a mode no deformation can balance it: the solve ends at
+once with ``converged=False`` and a reason naming the modes and the likely
+cause (``allow_mechanism=True`` iterates anyway, e.g. to let a pendulum swing
+down).  Free modes with a balanced load are reported in ``free_modes``.
 """
 
 from __future__ import annotations
 
 import logging
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..constraints import ConstraintMap, reaction_forces, reaction_moment
+from ..errors import MechanismWarning
 from .linear import get_linear_solver
+from .mechanisms import free_rigid_modes
 
 _log = logging.getLogger(__name__)
 
@@ -57,7 +88,10 @@ class SolveResult:
     gradient : (N, 3) total-energy gradient at x (reactions at constrained nodes).
     time : wall time in seconds.
     negative_pivots : negative eigenvalue count of the last unshifted reduced Hessian (None if unknown).
-    tolerance : the residual tolerance used.
+    tolerance : the residual tolerance at x: ``max(atol, rtol * force_scale, floor)``; when
+        ``converged``, ``residual_history[-1] <= tolerance``.
+    force_scale : the force scale at x (loads, reference internal force, reactions).
+    free_modes : rigid-body modes the constraints leave free (0 for a well-supported problem).
     linear_residual : relative residual of the last linear solve.
     timings : seconds spent in "assembly" (energy, gradient, Hessian), "reduce" (P^T H P),
         "linear" (factorization + solve) and "line_search" (trial energies).
@@ -74,6 +108,8 @@ class SolveResult:
     time: float = 0.0
     negative_pivots: int | None = None
     tolerance: float = 0.0
+    force_scale: float = 0.0
+    free_modes: int = 0
     linear_residual: float = 0.0
     timings: dict = field(default_factory=dict)
 
@@ -94,17 +130,17 @@ class SolveResult:
 
 def reference_positions(forms) -> np.ndarray:
     """Reference positions of the first member form that has a mesh."""
-    for form in getattr(forms, "forms", [forms]):
-        mesh = getattr(form, "mesh", None)
-        if mesh is not None:
-            return mesh.X.copy()
-    raise ValueError("no form carries a mesh; pass x_init")
+    mesh = _first_mesh(forms)
+    if mesh is None:
+        raise ValueError("no form carries a mesh; pass x_init")
+    return mesh.X.copy()
 
 
 def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: float = 0.0,
           force_scale: float | None = None, max_iter: int = 50, linear_solver=None,
-          max_line_search: int = 30, stagnation_rtol: float = 1e-5, decrement_rtol: float = 1e-14,
-          plain: bool = False, verbose: bool = False) -> SolveResult:
+          max_line_search: int = 30, floor_factor: float = 1.0,
+          patience: int = 6, allow_mechanism: bool = False, plain: bool = False,
+          verbose: bool = False) -> SolveResult:
     """Find an equilibrium (a stationary point, normally a minimum) of ``forms`` under ``constraints``.
 
     Parameters
@@ -115,23 +151,25 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     x_init : (N, 3), optional
         Initial guess (default: the reference configuration); its constrained
         DOFs are replaced by their prescribed values.
-    rtol, atol, force_scale : convergence ``|P^T g| <= max(atol, rtol * force_scale)``.
-    decrement_rtol : converged when the Newton decrement ``-dq . r`` (the energy the
-        quadratic model still expects to gain) is below ``decrement_rtol`` times
-        ``|E_internal| + |W_external|``: further steps cannot change the energy beyond round-off.
-    stagnation_rtol : below ``stagnation_rtol * force_scale``, or below ten times the
-        residual's round-off floor ``|K dx_ulp|`` (``dx_ulp`` a random step of size
-        eps |x|: positions are only known that well) with a Newton decrement below
-        1e-8 of the energy's magnitude, a residual that stops decreasing (halving per
-        Newton step, or a failed line search) is at its floor: converged.
+    rtol, atol, force_scale, floor_factor : convergence ``|P^T g| <= max(atol, rtol * force_scale, floor)``
+        with ``floor = floor_factor * |K_ref dx_ulp|`` (see the module docstring); ``force_scale``
+        overrides the default scale (loads, reference internal force, reactions).
+    patience : stop (not converged) when in this many iterations neither the best residual has halved nor
+        the energy has fallen by more than 1e-9 of its magnitude.
     max_iter : Newton iteration cap.
-    linear_solver : None, "direct", "amg" or a LinearSolver.
+    linear_solver : None/"auto", "superlu"/"direct", "pardiso", "amg" or a LinearSolver.
+    allow_mechanism : iterate even when a dead load does work on a free rigid-body mode.
     plain : pure Newton-Raphson: full steps (halved only where the energy would be
         infinite), no line search and no shift on an
         indefinite Hessian, so it converges to the nearest stationary point,
         stable or not (a diagnostic: it follows unstable branches that the
         default, energy-decreasing iteration leaves).
     verbose : print one line per iteration.
+
+    Returns
+    -------
+    SolveResult: ``converged`` only if the reduced residual at ``x`` is at most ``tolerance``; otherwise
+    ``x`` is the iterate with the smallest residual and ``reason`` says why the iteration stopped.
     """
     t_start = time.perf_counter()
     n = forms.n_vertices
@@ -151,29 +189,61 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
 
     energy, grad, hess = timed("assembly", forms.evaluate, x, 2)
     history = []
+    free = None
+    tol, scale = 0.0, 0.0
+    best = None  # (rnorm, x, q, energy, grad, tol, scale) of the smallest residual so far
 
     def result(converged, reason, it, neg=None, lin_res=0.0):
-        return SolveResult(x=x, q=q, converged=converged, reason=reason, iterations=it,
-                           residual_history=history, energy=energy, gradient=grad,
-                           time=time.perf_counter() - t_start, negative_pivots=neg, tolerance=tol,
+        if converged or best is None:
+            state = (x, q, energy, grad, tol, scale)
+        else:
+            state = best[1:]
+        return SolveResult(x=state[0], q=state[1], converged=converged, reason=reason, iterations=it,
+                           residual_history=history, energy=state[2], gradient=state[3],
+                           time=time.perf_counter() - t_start, negative_pivots=neg, tolerance=state[4],
+                           force_scale=state[5], free_modes=0 if free is None else free.count,
                            linear_residual=lin_res, timings=timings)
 
-    tol = 0.0
     if not np.isfinite(energy):
         return result(False, "initial state has infinite energy (inverted or degenerate faces)", 0)
-    f_ext = cmap.reduce_vector(forms.external_force())
+    f_ext_full = forms.external_force().ravel()
+    f_ext = cmap.reduce_vector(f_ext_full)
+    try:
+        x_ref = reference_positions(forms)
+    except ValueError:  # meshless forms: their work counts from the start
+        x_ref = x.copy()
+    same_start = x_ref.shape == x.shape and np.array_equal(x_ref, x)
+    if same_start:
+        grad_ref, hess_ref = grad, hess
+    else:
+        _, grad_ref, hess_ref = timed("assembly", forms.evaluate, x_ref, 2)
+    K_ref = timed("reduce", cmap.reduce_matrix, hess_ref)
+    free = free_rigid_modes(_first_mesh(forms), cmap, K_ref, x_ref)
+    load_scale = float(np.linalg.norm(f_ext))
+    prestrain_scale = float(np.linalg.norm(cmap.reduce_vector(np.asarray(grad_ref).ravel() + f_ext_full)))
+    ulp_step = np.finfo(float).eps * float(np.abs(x_ref).max()) * np.where(
+        np.random.default_rng(0).random(cmap.n_q) < 0.5, -1.0, 1.0)
+    floor = floor_factor * float(np.linalg.norm(K_ref @ ulp_step))
+    constrained = cmap.constrained_dofs
+
+    def tolerance_at(gradient):
+        """(tolerance, force scale) at an iterate with total-energy gradient ``gradient``."""
+        reactions = float(np.linalg.norm(np.asarray(gradient).ravel()[constrained]))
+        s = force_scale if force_scale is not None else max(load_scale, prestrain_scale, reactions)
+        return max(atol, rtol * s, floor), s
+
     r = cmap.reduce_vector(grad)
     rnorm = float(np.linalg.norm(r))
     history.append(rnorm)
-    scale = force_scale if force_scale is not None else max(float(np.linalg.norm(f_ext)), rnorm)
-    tol = max(atol, rtol * scale)
-    f_ext_full = forms.external_force().ravel()
-    x_ref = x.copy()  # loads count their work from the reference (the start, for meshless forms)
-    if x_init is not None:
-        try:
-            x_ref = reference_positions(forms)
-        except ValueError:
-            pass
+    tol, scale = tolerance_at(grad)
+    if free.count:
+        work = float(np.linalg.norm(free.load_work(f_ext_full)))
+        if work > tol and not allow_mechanism:
+            reason = (f"{free.describe()}; the load is not balanced (its work on them, {work:.3e}, exceeds the "
+                      f"tolerance {tol:.3e}): no equilibrium holds them (allow_mechanism=True iterates anyway)")
+            warnings.warn(reason, MechanismWarning, stacklevel=2)
+            return result(False, reason, 0)
+        _log.info("%s; the load is balanced on them: the equilibrium is unique only up to them", free.describe())
 
     def energy_magnitude():
         """|E_internal| + |W_external|: the size of the numbers the total energy is made of."""
@@ -182,16 +252,22 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
 
     neg = None
     lin_res = 0.0
-    signs = np.where(np.random.default_rng(0).random(cmap.n_q) < 0.5, -1.0, 1.0)
+    best_it, progress_energy = 0, energy
     for it in range(max_iter + 1):
         if rnorm <= tol:
             return result(True, "residual below tolerance", it, neg, lin_res)
+        # progress: the residual halves its best, or the energy falls by more than 1e-9 of its magnitude
+        if best is None or rnorm <= 0.5 * best[0] or energy < progress_energy - 1e-9 * energy_magnitude():
+            best_it, progress_energy = it, energy
+        if best is None or rnorm < best[0]:
+            best = (rnorm, x, q, energy, grad, tol, scale)
         if it == max_iter:
             break
-        K = timed("reduce", cmap.reduce_matrix, hess)
-        # round-off floor of the residual: positions are known to eps |x|, so the gradient to |K dx_ulp|
-        ulp_step = np.finfo(float).eps * float(np.abs(x).max()) * signs[: K.shape[0]]
-        residual_floor = float(np.linalg.norm(K @ ulp_step))
+        if it - best_it >= patience:
+            return result(False, f"stagnated: neither the residual halved nor the energy fell in {patience} "
+                                 f"iterations (best residual {best[0]:.3e} > tolerance {best[5]:.3e})",
+                          it, neg, lin_res)
+        K = K_ref if (it == 0 and same_start) else timed("reduce", cmap.reduce_matrix, hess)
         dq, info = timed("linear", lin.solve, K, -r)
         neg = info.get("negative_pivots")
         lin_res = info.get("residual", 0.0)
@@ -206,8 +282,6 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             dq, info = timed("linear", lin.solve, K + shift * sp.identity(K.shape[0], format="csr"), -r)
         slope = float(dq @ r)
         e_magnitude = energy_magnitude()
-        if not plain and shift == 0.0 and -slope <= decrement_rtol * e_magnitude:
-            return result(True, "Newton decrement below the energy's round-off", it, neg, lin_res)
         e_roundoff = 1e-12 * e_magnitude
         alpha = 1.0
         accepted = False
@@ -224,28 +298,31 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
                 if accepted:
                     break
             alpha *= 0.5
-        # at the floor: small against the load, or within 10x the round-off floor while the
-        # Newton model expects no energy gain worth having (guards against stiff-direction noise
-        # hiding a soft-direction residual)
-        at_roundoff = rnorm <= stagnation_rtol * scale or (
-            rnorm <= 10.0 * residual_floor and abs(slope) <= 1e-8 * e_magnitude)
         if not accepted:
-            if at_roundoff:
-                return result(True, "residual at its round-off floor (line search stagnated)", it, neg, lin_res)
-            return result(False, "line search failed to decrease the energy", it, neg, lin_res)
+            return result(False, f"line search failed to decrease the energy (residual {rnorm:.3e}, "
+                                 f"tolerance {tol:.3e})", it, neg, lin_res)
         q, x = q_try, x_try
         energy, grad, hess = timed("assembly", forms.evaluate, x, 2)
         r = cmap.reduce_vector(grad)
-        previous, rnorm = rnorm, float(np.linalg.norm(r))
+        rnorm = float(np.linalg.norm(r))
         history.append(rnorm)
-        if at_roundoff and rnorm > 0.5 * previous:
-            return result(True, "residual at its round-off floor (stagnated)", it + 1, neg, lin_res)
+        tol, scale = tolerance_at(grad)
         message = (f"newton {it + 1:3d}: |r| = {rnorm:.3e} (tol {tol:.1e}), E = {energy:.10e}, "
                    f"step {alpha:.3g}, shift {shift:.1e}, neg. pivots {neg}")
         _log.debug(message)
         if verbose:
             print("  " + message)
-    return result(False, f"no convergence in {max_iter} iterations", max_iter, neg, lin_res)
+    return result(False, f"no convergence in {max_iter} iterations (best residual {best[0]:.3e} > "
+                         f"tolerance {best[5]:.3e})", max_iter, neg, lin_res)
+
+
+def _first_mesh(forms):
+    """The mesh of the first member form that has one (None for meshless forms)."""
+    for form in getattr(forms, "forms", [forms]):
+        mesh = getattr(form, "mesh", None)
+        if mesh is not None:
+            return mesh
+    return None
 
 
 def _acceptable_direction(dq, r, info, shift) -> bool:
