@@ -88,3 +88,21 @@ def test_hole_and_graded_mesh_work():
     rng = np.random.default_rng(0)
     x = gmesh.X + 1e-3 * rng.standard_normal(gmesh.X.shape)
     assert np.isfinite(shell.energy(x))
+
+
+@pytest.mark.parametrize("height, refused", [(2e-4, False), (2e-6, True)])
+def test_needle_faces_below_the_energy_resolution_are_refused(height, refused):
+    """A needle of relative area 2A/l^2 = height: 1e-4 is usable (a sliver warning), 1e-6 is refused
+    (a rigid rotation would cost ~1e-3 of a 1 % stretch in round-off)."""
+    X = np.array([[0, 0, 0], [1, 0, 0], [0.5, height, 0.0], [0.5, -0.8, 0.0]]) + 1.0
+    faces = [[0, 1, 2], [0, 3, 1]]
+    if refused:
+        with pytest.raises(ds.MeshError, match="relative area"):
+            ds.ShellMesh(X, faces)
+        return
+    with pytest.warns(MeshQualityWarning, match="slivers"):
+        mesh = ds.ShellMesh(X, faces)
+    shell = ds.ShellEnergy(mesh, ds.Material(1.0, 0.3, 0.01))
+    R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    stretched = mesh.X * np.array([1.01, 1.0, 1.0])
+    assert shell.energy(mesh.X @ R.T) <= 1e-9 * shell.energy(stretched)

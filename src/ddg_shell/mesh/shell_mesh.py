@@ -32,6 +32,11 @@ class MeshQualityWarning(UserWarning):
 
 #: smallest interior angle (degrees) below which a face is reported as a sliver
 SLIVER_ANGLE_DEG = 5.0
+# Faces with a relative area 2A / l_max^2 below this are refused: the metric's determinant loses
+# eps / relative^2 of its digits.  Measured on one needle face (E = 1, nu = 0.3): a rigid rotation's
+# round-off stretching energy is 4e-11 / 7e-8 / 1.5e-3 / 18 times the energy of a 1 % stretch at
+# relative areas 5e-5 / 5e-6 / 5e-7 / 5e-8.
+MIN_RELATIVE_AREA = 5e-6
 
 # skfem's t2f rows are the edges (t0,t1), (t1,t2), (t0,t2); the edge opposite
 # local vertex i is therefore t2f row _T2F_ROW_OPPOSITE[i].
@@ -88,16 +93,21 @@ class ShellMesh:
     face_edges: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        X = np.asarray(self.X, dtype=np.float64)
+        try:
+            X = np.asarray(self.X, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise MeshError(f"X must be an (N, 3) array of numbers: {err}") from None
         if X.ndim != 2 or X.shape[1] not in (2, 3):
             raise MeshError(f"X must have shape (N, 3) (or (N, 2)); got {X.shape}")
         if X.shape[1] == 2:
             X = np.column_stack([X, np.zeros(len(X))])
         faces = np.asarray(self.faces)
+        if faces.size == 0:
+            raise MeshError(f"the mesh has no faces (faces of shape {faces.shape}): a shell needs triangles")
         if faces.ndim != 2 or faces.shape[1] != 3:
             raise MeshError(f"faces must have shape (F, 3); got {faces.shape}")
         if not np.issubdtype(faces.dtype, np.integer):
-            if not np.all(np.mod(faces, 1) == 0):
+            if not np.issubdtype(faces.dtype, np.floating) or not np.all(np.mod(faces, 1) == 0):
                 raise MeshError("faces must hold integer vertex indices")
         faces = faces.astype(np.int64)
         self.X = np.ascontiguousarray(X)
@@ -172,10 +182,14 @@ class ShellMesh:
         if repeated.any():
             raise MeshError(f"faces {np.nonzero(repeated)[0][:10].tolist()} repeat a vertex")
         area = self.face_areas()
-        scale = np.max(np.ptp(X, axis=0)) if len(X) else 1.0
-        degenerate = area <= 1e-14 * scale**2
+        longest = np.max([np.linalg.norm(X[faces[:, (i + 1) % 3]] - X[faces[:, i]], axis=1) for i in range(3)], axis=0)
+        relative = 2.0 * area / np.maximum(longest, np.finfo(float).tiny) ** 2
+        degenerate = ~(relative >= MIN_RELATIVE_AREA)
         if degenerate.any():
-            raise MeshError(f"faces {np.nonzero(degenerate)[0][:10].tolist()} have zero area (degenerate)")
+            bad = np.nonzero(degenerate)[0]
+            raise MeshError(f"faces {bad[:10].tolist()} have zero area or nearly (relative area 2A/l_max^2 down to "
+                            f"{relative[bad].min():.1e} < {MIN_RELATIVE_AREA:g}): below what the stretching energy "
+                            "resolves in double precision; remove or repair them")
 
     def min_angles(self) -> np.ndarray:
         """(F,) smallest interior angle of each reference face, in degrees."""
