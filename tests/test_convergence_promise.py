@@ -82,7 +82,7 @@ def test_hinged_strip_hangs_when_the_mechanism_is_allowed(strip):
     row = np.nonzero(np.isclose(strip.X[:, 0], 0))[0]
     result = ds.solve(forms, ds.Clamp(strip, row), allow_mechanism=True, max_iter=200)
     assert result.converged, result.reason
-    assert result.residual_history[-1] <= result.tolerance
+    assert result.residual <= result.tolerance
     assert abs(result.x[tip, 0].mean()) < 0.05 and result.x[tip, 2].mean() == pytest.approx(-10.0, rel=0.01)
 
 
@@ -143,7 +143,7 @@ def test_failed_solve_returns_its_best_iterate(strip):
     assert not result.converged and "no convergence in 2 iterations" in result.reason
     best = min(result.residual_history)
     assert result.residual_history[-1] > best
-    assert reduced_residual(forms, clamp, result.x) == pytest.approx(best, rel=1e-10)
+    assert reduced_residual(forms, clamp, result.x) == pytest.approx(best, rel=1e-10) == result.residual
     assert result.energy == pytest.approx(forms.energy(result.x), rel=1e-12)
 
 
@@ -172,6 +172,7 @@ def test_converged_means_small_residual_and_mechanisms_are_caught(seed, n_points
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ds.MechanismWarning)
         result = ds.solve(forms, constraints, max_iter=40)
+    assert reduced_residual(forms, constraints, result.x) == pytest.approx(result.residual, rel=1e-9, abs=1e-300)
     if result.converged:
         assert reduced_residual(forms, constraints, result.x) <= result.tolerance
     cmap = ConstraintMap.of(mesh.n_vertices, constraints)

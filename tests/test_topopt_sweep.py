@@ -7,6 +7,7 @@ import pytest
 pytest.importorskip("dask.distributed")
 pytest.importorskip("nlopt")
 
+from ddg_shell.errors import CheckpointError, CheckpointMismatch  # noqa: E402
 from ddg_shell.topopt.mma import MMASettings  # noqa: E402
 from ddg_shell.topopt.sweep import CellSpec, run_sweep  # noqa: E402
 from ddg_shell.topopt.tape import TapeGeometry  # noqa: E402
@@ -33,7 +34,7 @@ def test_two_cell_sweep_runs_on_dask_and_resumes(tmp_path):
     assert [r["C"] for r in again] == [by_key[base.key]["C"], by_key[tight.key]["C"]]
 
 
-def test_a_finished_cell_is_not_reused_for_another_interpolation(tmp_path):
+def test_a_finished_cell_is_not_reused_for_another_interpolation(tmp_path, monkeypatch):
     from dataclasses import replace
 
     from ddg_shell.topopt.sweep import run_cell
@@ -43,5 +44,13 @@ def test_a_finished_cell_is_not_reused_for_another_interpolation(tmp_path):
     first = run_cell(spec, tmp_path)
     assert first["penal"] == 1.0 and first["rho_min"] == spec.rho_min
     assert run_cell(spec, tmp_path)["C"] == first["C"]  # same settings: the stored result
-    with pytest.raises(ValueError, match="penal 1 \\(asked 2\\)"):
+    with pytest.raises(CheckpointMismatch, match=r"Minf_h4/result\.json: the problem differs .*changed: spec\.penal"):
         run_cell(replace(spec, penal=2.0), tmp_path)
+    with pytest.raises(CheckpointMismatch, match=r"changed: spec\.geometry\.E"):  # any field of the spec counts
+        run_cell(replace(spec, geometry=replace(spec.geometry, E=2 * spec.geometry.E)), tmp_path)
+    (tmp_path / spec.key / "result.json").write_text('{"key": "vf0.70')  # as left by an interrupted writer
+    with pytest.raises(CheckpointError, match="result.json: corrupt JSON"):
+        run_cell(spec, tmp_path)
+    monkeypatch.setenv("DDG_SHELL_RESUME", "discard")
+    again = run_cell(replace(spec, penal=2.0), tmp_path)  # recomputed, over the corrupt result
+    assert again["penal"] == 2.0 and again["C"] != first["C"]

@@ -47,6 +47,7 @@ from ddg_shell.post import (Check, Column, SuiteResult, checks_table, convergenc
                             write_state, write_table)
 
 
+from ddg_shell.checkpoint import atomic_write_text
 @dataclass(frozen=True)
 class Levels:
     """Target edge lengths of each mesh sequence (halved per level)."""
@@ -688,4 +689,4 @@ def write_report(out: Path, level: str, elapsed: float, checks: list, sections: 
             "reason and the final residual relative to the load for every solve.", ""]
     for name, text in solver_tables:
         tail += [f"**{name}**", "", text, ""]
-    (out / "report.md").write_text("\n".join(head + sections + tail))
+    atomic_write_text(out / "report.md", "\n".join(head + sections + tail))

@@ -18,9 +18,16 @@ energies) -> analytic zero-stretch cylinder -> Table 3.1 (flat disc and
 spherical cap, psi = 0..60) -> nu sensitivity -> angled light (theta and psi
 families) -> sunflower hinge -> patterned directors -> shells (cap vs radius
 of curvature, cylindrical shell) -> coupling scheme and tolerance.
+
+Every intensity sweep is checkpointed after each state to
+``DIR/ch3/sweeps/<label>.npz``: with ``DDG_SHELL_RESUME=1`` an interrupted run
+reuses the finished sweeps and resumes the interrupted one from its last
+state (``sweep``); without it (or with ``DDG_SHELL_RESUME=discard``) every
+sweep is recomputed.
 """
 
 import json
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 import ddg_shell as ds
+from ddg_shell.checkpoint import atomic_write_text, resume_env
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.active import analytic, plate_reference, scenes, shape, staggered
 from ddg_shell.active import kappa0 as k0
@@ -91,15 +99,24 @@ class Timer:
         self.rows.append(dict(section=name, time=time.perf_counter() - t0, note=note))
 
 
-def sweep(scene: scenes.Scene, stop: float, *, stations=(), until_bifurcation=False, detect=True, x_init=None,
-          start=0.0, step=STEP, max_step=MAX_STEP, label="") -> SweepResult:
-    """Intensity continuation of a scene (``active.sweep``); prints one line."""
+def sweep(out: Path | None, scene: scenes.Scene, stop: float, *, stations=(), until_bifurcation=False, detect=True,
+          x_init=None, start=0.0, step=STEP, max_step=MAX_STEP, label="") -> SweepResult:
+    """Intensity continuation of a scene (``active.sweep``); prints one line.
+
+    With ``out`` (the suite's folder) the sweep is checkpointed after every state to ``out/sweeps/<label>.npz``; with
+    ``DDG_SHELL_RESUME=1`` a finished sweep there is reused and an interrupted one resumes from its last
+    state (only for the same problem and settings: another's raises ``CheckpointMismatch``); otherwise the
+    sweep is recomputed and the checkpoint overwritten.
+    """
+    label = label or scene.name
     runner = IntensitySweep(scene.model, scene.forms, scene.constraints, progress_s=PROGRESS_S)
+    checkpoint = None if out is None else out / "sweeps" / (re.sub(r"[^\w.=+-]+", "_", label) + ".npz")
     res = runner.run(stop, step, start=start, x_init=x_init, resolution=RESOLUTION, stations=stations,
-                     max_step=max_step, detect=detect, until_bifurcation=until_bifurcation)
+                     max_step=max_step, detect=detect, until_bifurcation=until_bifurcation, checkpoint=checkpoint,
+                     resume="check" if resume_env() == "1" else "discard")
     bif = res.bifurcation
     where = f"I_c = {bif.intensity:.5f} [{bif.bracket[0]:.5f}, {bif.bracket[1]:.5f}]" if bif else "no bifurcation"
-    print(f"  [ch3] {label or scene.name}: {len(res.states)} states, {res.solves} solves, {where}, "
+    print(f"  [ch3] {label}: {len(res.states)} states, {res.solves} solves, {where}, "
           f"{res.time:.0f} s ({res.reason})", flush=True)
     return res
 
@@ -144,7 +161,7 @@ def flat_normal_section(out, lv, targets, timer):
     scene = flat_disc(lv.h_main)
     spec = targets["flat_normal_illumination_states"]
     stations = sorted({spec["I_edges_curl"], spec["I_cylinder"], 0.5, 1.0})
-    res = sweep(scene, 1.0, stations=stations, label="flat disc, psi = 0")
+    res = sweep(out, scene, 1.0, stations=stations, label="flat disc, psi = 0")
     bif = res.bifurcation
     picks = [("I_c-", max((s for s in res.states if s.intensity <= bif.intensity), key=lambda s: s.intensity)),
              ("I_c+", min((s for s in res.states if s.intensity > bif.intensity), key=lambda s: s.intensity))]
@@ -227,7 +244,7 @@ def table_section(out, lv, targets, flat_res, timer):
             mesh = scenes.disc_mesh(lv.h_main) if geometry == "flat" else scenes.cap_mesh(lv.h_main)
             scene = scenes.make_scene(mesh, geometry, psi=radians(psi))
             full_curve = geometry == "cap" and psi == 0  # the cap's energy decomposition needs I up to 1
-            results[geometry][psi] = sweep(scene, 1.0 if full_curve else 0.5, until_bifurcation=not full_curve,
+            results[geometry][psi] = sweep(out, scene, 1.0 if full_curve else 0.5, until_bifurcation=not full_curve,
                                            stations=(1.0,) if full_curve else (), label=f"{geometry}, psi = {psi}")
             if full_curve:
                 curves["cap"] = (scene, results[geometry][psi])
@@ -288,7 +305,7 @@ def nu_section(out, lv, timer, table_results, spec):
     t = scenes.THICKNESS
     ic = {scenes.NU: table_results["flat"][0].bifurcation.intensity}
     for nu in lv.nu:
-        res = sweep(flat_disc(lv.h_main, nu=nu), 0.5, until_bifurcation=True, label=f"flat disc, nu = {nu}")
+        res = sweep(out, flat_disc(lv.h_main, nu=nu), 0.5, until_bifurcation=True, label=f"flat disc, nu = {nu}")
         ic[nu] = res.bifurcation.intensity if res.bifurcation else np.nan
 
     def row(case, nu, value):
@@ -300,7 +317,7 @@ def nu_section(out, lv, timer, table_results, spec):
     classical = flat_disc(lv.h_main)
     classical.model.coupling = "frozen"
     classical.model.freeze(classical.mesh.X)  # b* = I A everywhere: a plate with uniform natural curvature
-    res = sweep(classical, 0.5, until_bifurcation=True, label="flat disc, uniform natural curvature")
+    res = sweep(out, classical, 0.5, until_bifurcation=True, label="flat disc, uniform natural curvature")
     frozen = res.bifurcation.intensity if res.bifurcation else np.nan
     rows.append(row("uniform natural curvature I (no m.n feedback)", scenes.NU, frozen))
     table = write_table(rows, [Column("case", "model"), Column("nu", "nu", ".2f"), Column("ic", "I_c (psi = 0)", ".4f"),
@@ -316,7 +333,7 @@ def nu_section(out, lv, timer, table_results, spec):
     nu_t, f_t = THICK_TEST
     thick = {}
     for g, mesh in (("flat", scenes.disc_mesh(lv.h_main)), ("cap", scenes.cap_mesh(lv.h_main))):
-        res = sweep(scenes.make_scene(mesh, g, nu=nu_t, thickness=f_t * t), 0.5, until_bifurcation=True,
+        res = sweep(out, scenes.make_scene(mesh, g, nu=nu_t, thickness=f_t * t), 0.5, until_bifurcation=True,
                     step=STEP * f_t, label=f"{g}, t = {f_t:g} x 30 um, nu = {nu_t}")
         thick[g] = res.bifurcation.intensity if res.bifurcation else np.nan
     cap0 = table_results["cap"][0].bifurcation
@@ -368,7 +385,7 @@ def angled_section(out, lv, timer):
     rows, shapes, keep = [], [], {}
     for psi, theta in cases:
         scene = flat_disc(lv.h_side, psi=radians(psi), theta=radians(theta))
-        res = sweep(scene, 1.0, stations=(1.0,), label=f"flat disc, psi = {psi}, theta = {theta}")
+        res = sweep(out, scene, 1.0, stations=(1.0,), label=f"flat disc, psi = {psi}, theta = {theta}")
         s = res.states[-1]
         gap = _angle_gap(s.shape.axis_angle, theta)
         rows.append(state_row(s, psi=psi, theta=theta, ic=res.bifurcation.intensity if res.bifurcation else np.nan,
@@ -452,7 +469,7 @@ def patterned_section(out, lv, targets, iso_state, timer):
     mesh = scenes.disc_mesh(lv.h_side)
     scene = scenes.make_scene(mesh, "defect", kappa0=k0.nematic(mesh, k0.azimuthal_director(mesh)))
     I_def = spec["plus_one_azimuthal_defect_I"]
-    res = sweep(scene, I_def, stations=(1.0, I_def), label="+1 defect disc")
+    res = sweep(out, scene, I_def, stations=(1.0, I_def), label="+1 defect disc")
     d = res.at(I_def)
     iso_scene, iso = iso_state
     rows = [state_row(d, case=f"+1 defect, I = {I_def}", mean_k=d.shape.k_mean_abs,
@@ -471,7 +488,8 @@ def patterned_section(out, lv, targets, iso_state, timer):
     for angle in lv.rect_angles:
         sc = scenes.make_scene(rect, "rectangle", kappa0=k0.nematic(rect, k0.uniform_director(rect, radians(angle))),
                                clamp_nodes=clamp)
-        rr = sweep(sc, I_rect, stations=(I_rect,), step=0.05, max_step=0.1, label=f"rectangle, director {angle} deg")
+        rr = sweep(out, sc, I_rect, stations=(I_rect,), step=0.05, max_step=0.1,
+                   label=f"rectangle, director {angle} deg")
         s = rr.states[-1]
         gap = _angle_gap(s.shape.bending_angle, angle)
         gaps.append(gap)
@@ -500,7 +518,7 @@ def shells_section(out, lv, timer, flat_ic):
     t0 = time.perf_counter()
     rows = []
     for rc in lv.cap_radii:
-        res = sweep(scenes.make_scene(scenes.cap_mesh(lv.h_side, rc), "cap"), 1.0, until_bifurcation=True,
+        res = sweep(out, scenes.make_scene(scenes.cap_mesh(lv.h_side, rc), "cap"), 1.0, until_bifurcation=True,
                     label=f"cap, Rc = {rc}")
         rows.append(dict(rc=rc, ic=res.bifurcation.intensity if res.bifurcation else np.nan))
     rows.append(dict(rc=np.inf, ic=flat_ic))
@@ -508,7 +526,7 @@ def shells_section(out, lv, timer, flat_ic):
                                 Column("ic", "I_c (psi = 0)", ".4f")], out / "cap_vs_radius")
     plot_rc(out / "cap_vs_radius.png", rows)
     dome_stop = 0.15
-    dome = sweep(scenes.make_scene(scenes.cap_mesh(lv.h_side, concave_up=False), "dome"), dome_stop,
+    dome = sweep(out, scenes.make_scene(scenes.cap_mesh(lv.h_side, concave_up=False), "dome"), dome_stop,
                  until_bifurcation=True, max_step=0.01, label="cap lit on its convex side")
     dome_ic = dome.bifurcation.intensity if dome.bifurcation else None
     dome_text = (f"Lit on its convex side instead (a dome, which the light flattens), the cap loses stability at "
@@ -521,7 +539,7 @@ def shells_section(out, lv, timer, flat_ic):
     for psi, theta in cases:
         sc = scenes.make_scene(scenes.cylinder_shell_mesh(lv.h_side), "cylindrical shell", psi=radians(psi),
                                theta=radians(theta))
-        res = sweep(sc, 1.0, stations=(1.0,), label=f"cylindrical shell, psi = {psi}, theta = {theta}")
+        res = sweep(out, sc, 1.0, stations=(1.0,), label=f"cylindrical shell, psi = {psi}, theta = {theta}")
         s = res.states[-1]
         crows.append(state_row(s, psi=psi, theta=theta, n_inst=len(res.instabilities),
                                vtu=write_vtu(out, f"cylshell_psi{psi}_theta{theta}", sc, s.x, 1.0)))
@@ -685,7 +703,7 @@ def write_report(out, level, lv, elapsed, checks, sections, timer):
     lines += sections
     lines += ["## Run times", "", times, ""]
     lines += ["## Not run at this level", ""] + (not_run or ["- nothing"]) + [""]
-    (out / "report.md").write_text("\n".join(lines))
+    atomic_write_text(out / "report.md", "\n".join(lines))
 
 
 def _angle_gap(a, b):

@@ -87,13 +87,13 @@ import numpy as np
 import scipy.sparse as sp
 
 import ddg_shell as ds
-from ddg_shell.checkpoint import fingerprint, resume_env, resume_from, save_checkpoint
+from ddg_shell.checkpoint import (atomic_write_text, fingerprint, remove_checkpoint, resume_env, resume_from,
+                                 save_checkpoint)
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.post import pyplot, save_figure, write_figure, write_state
 from ddg_shell.post.report import (Check, Column, SuiteResult, checks_table, markdown_table, relative_error,
                                    write_table)
 from ddg_shell.references import tape_spring as wuest
-from ddg_shell.solvers.continuation import remove_checkpoint
 from ddg_shell.solvers.linear import LinearSolver, get_linear_solver
 
 # ----------------------------------------------------------------------------- levels
@@ -1445,7 +1445,7 @@ def write_report(out: Path, level: str, elapsed: float, checks: list[Check], sec
         "Curves: `curve_*.csv`; shapes: `*.vtu` "
         "(cell data `bending_strain` = |Δ dihedral|, `kappa_x`, `kappa_s`).", "",
         "## Acceptance checks", "", checks_table(checks), ""]
-    (out / "report.md").write_text("\n".join(header + sections))
+    atomic_write_text(out / "report.md", "\n".join(header + sections))
 
 
 # ----------------------------------------------------------------------------- one branch from the command line

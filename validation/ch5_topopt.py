@@ -90,6 +90,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ddg_shell.checkpoint import atomic_write_text, load_checkpoint, load_npz
 from ddg_shell.post import (Check, Column, SuiteResult, checks_table, markdown_table, pyplot, relative_error,
                             write_figure, write_state)
 from ddg_shell.references.targets import thesis_targets
@@ -170,7 +171,7 @@ class CellView:
         self.boom = tape_boom(spec)
         self.design = DesignField(self.boom.mesh, spec.d, radius=spec.radius, rho_min=spec.rho_min, penal=spec.penal)
         path = root / spec.key / "design.npz"
-        self.data = dict(np.load(path)) if path.exists() else None
+        self.data = load_npz(path) if path.exists() else None
         rec = root / spec.key / "record.jsonl"
         self.records = [json.loads(s) for s in rec.read_text().splitlines()] if rec.exists() else []
 
@@ -375,8 +376,7 @@ def solid_fold_moment(root: Path, spec: CellSpec) -> float | None:
     boom = tape_boom(spec)
     boom.set_energy_factor(np.ones(boom.mesh.n_faces))
     boom.set_fold_angle(math.radians(spec.geometry.fold_deg))
-    with np.load(path) as f:
-        x = f["x"]
+    x = load_checkpoint(path)[0]["x"]
     return float(np.linalg.norm(boom.fold_moment(x, boom.shell.gradient(x))))
 
 
@@ -641,7 +641,7 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
               "records: `cells/<key>/` (`record.jsonl` per evaluation, `design.npz`, `result.json`; the "
               "settings a cell ran with are in its `result.json` reason / record).", "",
               "## Acceptance checks", "", checks_table(checks), ""]
-    (out / "report.md").write_text("\n".join(header + sections))
+    atomic_write_text(out / "report.md", "\n".join(header + sections))
     return checks
 
 

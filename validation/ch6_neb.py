@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 import ddg_shell as ds
+from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell import paths
 from ddg_shell.paths import figures
@@ -726,7 +727,7 @@ def write_report(out: Path, level_name: str, level: Level, targets: dict, suppor
               f"Wall times on a 2-core machine shared with other jobs (load average {timings['load_start']:.1f} at "
               f"the start, {timings['load_end']:.1f} at the end), one thread: "
               + ", ".join(f"{k} {v:.0f} s" for k, v in timings.items() if k.endswith("_s")) + ".", ""]
-    (out / "report.md").write_text("\n".join(lines))
+    atomic_write_text(out / "report.md", "\n".join(lines))
 
 
 def depth_limit_section(out: Path, limit: dict, readings: list[dict], targets: dict) -> list[str]:
@@ -813,7 +814,7 @@ def run(level: str, out_dir: Path) -> SuiteResult:
     timings["load_end"] = os.getloadavg()[0]
     write_report(out, level, lv, targets, support, minim, canon, sweeps, skipped, limit, readings, checks, numbers,
                  figs, timings)
-    (out / "results.json").write_text(json.dumps(
+    atomic_write_text(out / "results.json", json.dumps(
         {"level": level, "numbers": numbers, "timings": timings,
          "runs": [{k: (v.item() if isinstance(v, np.generic) else v) for k, v in r.row().items()}
                   for r in canon + [s for s in sweeps if s not in canon]],

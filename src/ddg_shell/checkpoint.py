@@ -14,7 +14,8 @@ Problem fingerprints
     ``fingerprint()`` method when it has one, else through its attributes:
     public ones, plus private ones holding numpy arrays (other private
     attributes are caches: sparsity patterns, factorizations, solved-state
-    histories).  Functions hash by name, code and closure.  The result maps a
+    histories).  Functions hash by name, code, constants, defaults and
+    closure (a parameter setter's captured load, say).  The result maps a
     path (``"forms.forms[0].material.E"``, to depth ``PART_DEPTH``) to its
     SHA-1, so a mismatch can say *what* differs.  A checkpoint stores it under
     ``meta["problem"]``; ``resume_from`` refuses one written for another
@@ -40,6 +41,7 @@ import io
 import json
 import logging
 import os
+import shutil
 import tempfile
 import types
 import zipfile
@@ -99,6 +101,18 @@ def save_npz(path, arrays: dict, compressed: bool = False) -> None:
 def save_checkpoint(path, arrays: dict, meta: dict, compressed: bool = False) -> None:
     """Atomically save numpy ``arrays`` and a JSON-serializable ``meta`` dict to an ``.npz`` file."""
     save_npz(path, dict(arrays, __meta__=np.array(json.dumps(meta))), compressed)
+
+
+def state_file(checkpoint, index: int) -> Path:
+    """Where state ``index`` of a run checkpointed at ``checkpoint`` is kept (``<checkpoint>.states/``; ``.npz``
+    written once per state, so a long run's checkpoint does not rewrite every earlier state)."""
+    return Path(f"{checkpoint}.states") / f"state_{index:06d}.npz"
+
+
+def remove_checkpoint(path) -> None:
+    """Delete a checkpoint and its saved states (nothing happens when there are none)."""
+    Path(path).unlink(missing_ok=True)
+    shutil.rmtree(Path(f"{path}.states"), ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------- readers
@@ -269,15 +283,18 @@ class _Walker:
         return self._combine(kind, self._children(enumerate(seq), path, depth, _item_path))
 
     def _function(self, fn, path: str, depth: int) -> str:
+        """A function by name, code, constants, defaults and closure (``path.<free variable>``); a bound
+        method by its function and ``path.self``."""
         if isinstance(fn, types.MethodType):
             return self._combine("method", [("name", fn.__func__.__qualname__),
-                                            ("self", self.digest(fn.__self__, path, PART_DEPTH + 1))])
+                                            ("self", self.digest(fn.__self__, f"{path}.self", depth + 1))])
         code = fn.__code__
-        closure = [c.cell_contents for c in (fn.__closure__ or ()) if _cell_filled(c)]
+        cells = [(n, c.cell_contents) for n, c in zip(code.co_freevars, fn.__closure__ or ()) if _cell_filled(c)]
         consts = [c for c in code.co_consts if _is_scalar(c)]
-        inner = [self.digest(v, path, PART_DEPTH + 1) for v in (closure, consts, fn.__defaults__)]
-        return self._combine("function", [("name", fn.__qualname__), ("code", _sha1(code.co_code))]
-                             + [(str(i), d) for i, d in enumerate(inner)])
+        return self._combine("function", [("name", fn.__qualname__), ("code", _sha1(code.co_code)),
+                                          ("consts", self.digest(consts, path, PART_DEPTH + 1)),
+                                          ("defaults", self.digest(fn.__defaults__, path, PART_DEPTH + 1))]
+                             + self._children(cells, path, depth, _attr_path))
 
     @staticmethod
     def _combine(kind: str, children: list) -> str:

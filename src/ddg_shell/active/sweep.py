@@ -39,6 +39,18 @@ Branch switching
     indefinite Hessians, so it descends to a minimum) and the lower-energy
     stable state is continued.  No random noise is used.
 
+Checkpoints
+    ``run(..., checkpoint=path)`` saves the sweep (states, located
+    instabilities, step controller, the other branch of the last bifurcation)
+    atomically after every new state, each state once in
+    ``<path>.states/``, and marks it finished at the end; started again with
+    the same path it resumes from the last saved state (or returns the
+    finished sweep) and gives the same states as an uninterrupted run.  The
+    checkpoint is keyed on a fingerprint (``checkpoint.fingerprint``) of the
+    forms and constraints at ``I = start`` and of the sweep's settings: one of
+    another problem raises ``CheckpointMismatch``, a corrupt one
+    ``CheckpointError``; ``resume="discard"`` recomputes.
+
 Each solve starts from the secant extrapolation of the last two states of
 the followed branch (or the last state when that fails or right after a
 branch change).  Newton's residual is judged against ``force_scale``
@@ -49,11 +61,15 @@ stiff stretching terms.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..checkpoint import fingerprint, load_npz, resume_from, save_checkpoint, save_npz, state_file
+from ..solvers.continuation import plain_options
+from ..solvers.linear import get_linear_solver
 from ..solvers.newton import SolveResult, solve
 from ..solvers.reduced import ReducedProblem, lowest_eigenvalues
 from .model import PhotoactiveShell
@@ -140,6 +156,8 @@ class Bifurcation:
 
 @dataclass
 class SweepResult:
+    """The sweep's states and instabilities; ``time`` (s) and ``solves`` count every run of a resumed sweep."""
+
     states: list
     bifurcation: Bifurcation | None
     completed: bool
@@ -199,6 +217,7 @@ class IntensitySweep:
         self.solve_options.update(solve_options or {})
         self.solves = 0
         self._alternate = None  # the other branch of the last bifurcation (see ``_beyond_fold``)
+        self._linear = None  # the sweep's linear solver when solve_options leaves it to the default
 
     # ---------------------------------------------------------- one state
     def solve_at(self, intensity: float, x_init, max_iter: int | None = None) -> SolveResult:
@@ -207,6 +226,12 @@ class IntensitySweep:
         options = dict(self.solve_options)
         if max_iter is not None:
             options["max_iter"] = max_iter
+        if options.get("linear_solver") in (None, "auto"):
+            # one backend for the whole sweep: PARDISO's handle (creating one searches for MKL) and its
+            # symbolic analysis (same sparsity pattern at every state) are kept between solves
+            if self._linear is None:
+                self._linear = get_linear_solver()
+            options["linear_solver"] = self._linear
         return solve(self.forms, self.constraints, x_init=x_init, **options)
 
     def modes(self, x, k=None):
@@ -237,7 +262,7 @@ class IntensitySweep:
             stations=(), max_step: float | None = None, detect: bool = True, switch_amplitude: float = 0.05,
             jump_aspect: float = 0.1, grow_after: int = 2, jump_below: float | None = None,
             jump_iterations: int = 2000, until_bifurcation: bool = False,
-            pre_step_growth: float = 4.0) -> SweepResult:
+            pre_step_growth: float = 4.0, checkpoint=None, resume: str = "check") -> SweepResult:
         """Continue from ``start`` to ``stop`` (``start < stop``); see the module docstring.
 
         ``jump_below`` (default ``step / 8``): when a solve fails with the step
@@ -246,23 +271,52 @@ class IntensitySweep:
         stop once the first instability is located and the branch switched.
         Before the first instability the step grows to at most
         ``pre_step_growth * step`` (the bracket is bisected anyway).
+        ``checkpoint``, ``resume``: see the module docstring ("check" or "discard").
+        ``self.solves`` counts the solves of this call, the result's ``solves`` those of every run.
         """
         t0 = time.perf_counter()
         self.solves = 0
         max_step = max(step, max_step or step)
         jump_below = step / 8 if jump_below is None else jump_below
         stations = sorted(s for s in stations if start < s <= stop)
-        x = self.model.mesh.X.copy() if x_init is None else np.asarray(x_init, dtype=np.float64)
-        res = self.solve_at(start, x)
-        if not res.converged:
-            return SweepResult([], None, False, f"no equilibrium at the start ({res.reason})",
-                               time.perf_counter() - t0, self.solves, [])
-        states = [self.record(start, res, "primary")]
+        ckpt = None
+        if checkpoint is not None:
+            settings = dict(stop=stop, step=step, start=start, resolution=resolution, stations=stations,
+                            max_step=max_step, detect=detect, switch_amplitude=switch_amplitude,
+                            jump_aspect=jump_aspect, grow_after=grow_after, jump_below=jump_below,
+                            jump_iterations=jump_iterations, until_bifurcation=until_bifurcation,
+                            pre_step_growth=pre_step_growth, n_eig=self.n_eig,
+                            solve_options=plain_options(self.solve_options))
+            ckpt = _SweepCheckpoint(checkpoint, self._fingerprint(start, x_init, settings), t0)
+        saved = None if ckpt is None else resume_from(checkpoint, ckpt.problem, resume)
+        if saved is not None:
+            states, later, h, successes, self._alternate, finished = ckpt.restore(*saved)
+            bifurcation = later[0] if later else None  # the first instability met is the bifurcation
+            if finished is not None:
+                return SweepResult(states, bifurcation, finished[0], finished[1], ckpt.total_time(),
+                                   ckpt.total_solves(self.solves), later)
+        else:
+            x = self.model.mesh.X.copy() if x_init is None else np.asarray(x_init, dtype=np.float64)
+            res = self.solve_at(start, x)
+            if not res.converged:
+                return SweepResult([], None, False, f"no equilibrium at the start ({res.reason})",
+                                   time.perf_counter() - t0, self.solves, [])
+            states = [self.record(start, res, "primary")]
+            bifurcation = None
+            later = []  # every located instability, the first one included
+            h, successes = step, 0
         lam_tol = 1e-3 * abs(states[0].lambda_min) if states[0].lambda_min != 0 else 0.0
-        bifurcation = None
-        later = []  # every located instability, the first one included
-        h, successes = step, 0
+
+        def result(completed: bool, reason: str) -> SweepResult:
+            if ckpt is not None:
+                ckpt.save(states, later, h, successes, self._alternate, self.solves, (completed, reason))
+            total = self.solves if ckpt is None else ckpt.total_solves(self.solves)
+            elapsed = time.perf_counter() - t0 if ckpt is None else ckpt.total_time()
+            return SweepResult(states, bifurcation, completed, reason, elapsed, total, later)
+
         while states[-1].intensity < stop - 1e-12:
+            if ckpt is not None and ckpt.saved != len(states):
+                ckpt.save(states, later, h, successes, self._alternate, self.solves)
             prev = states[-1]
             trial = min(prev.intensity + h, stop)
             pending = [s for s in stations if s > prev.intensity + 1e-12]
@@ -275,8 +329,7 @@ class IntensitySweep:
             if not res.converged:  # small steps fail too: the followed branch ends at a fold
                 state, how = self._beyond_fold(prev, trial, step, jump_iterations)
                 if state is None:
-                    return SweepResult(states, bifurcation, False, f"no equilibrium beyond I = {prev.intensity:.5g} "
-                                       f"({how})", time.perf_counter() - t0, self.solves, later)
+                    return result(False, f"no equilibrium beyond I = {prev.intensity:.5g} ({how})")
                 fold = Bifurcation(trial, (prev.intensity, trial), how, None, (prev.lambda_min, np.nan))
                 later.append(fold)
                 bifurcation = bifurcation or fold
@@ -310,11 +363,17 @@ class IntensitySweep:
             if successes >= grow_after:
                 cap = max_step if (bifurcation is not None or not detect) else min(max_step, pre_step_growth * step)
                 h, successes = min(1.5 * h, cap), 0
-        reason = ("stopped after the bifurcation" if until_bifurcation and bifurcation
-                  else "reached the end of the range")
-        return SweepResult(states, bifurcation, True, reason, time.perf_counter() - t0, self.solves, later)
+        return result(True, "stopped after the bifurcation" if until_bifurcation and bifurcation
+                      else "reached the end of the range")
 
     # ---------------------------------------------------------- helpers
+    def _fingerprint(self, start: float, x_init, settings: dict) -> dict:
+        """``checkpoint.fingerprint`` of the sweep: forms and constraints at ``I = start`` (the shell's ``b*``
+        set at the reference, as every evaluation overwrites it), ``x_init`` and ``settings``."""
+        self.model.set_light(start)
+        self.model.energy(self.model.mesh.X)
+        return fingerprint(forms=self.forms, constraints=self.constraints, x_init=x_init, settings=settings)
+
     def _predicted_solve(self, states, trial, smooth: bool) -> SolveResult:
         """Solve at ``trial`` from the secant extrapolation of the last two states when both lie on
         the same branch (falling back to the last state), else from the last state."""
@@ -440,3 +499,64 @@ class IntensitySweep:
             h = min(2.0 * h, 0.1)
         final = self.record(target, res, start.branch)
         return final if final.lambda_min >= 0 else None
+
+
+_STATE_SCALARS = ("intensity", "energy", "stretching", "bending", "branch", "iterations", "negative_pivots")
+
+
+class _SweepCheckpoint:
+    """Save / restore an ``IntensitySweep.run`` (module docstring): scalars in the checkpoint's metadata,
+    each state's positions and eigenvalues once in ``checkpoint.state_file``, critical modes in the checkpoint."""
+
+    def __init__(self, path, problem: dict, t0: float):
+        self.path, self.problem, self.t0 = path, problem, t0
+        self.saved = 0  # states already on disk
+        self.before = dict(time=0.0, solves=0)  # of the runs this one resumes
+
+    def total_time(self) -> float:
+        return self.before["time"] + time.perf_counter() - self.t0
+
+    def total_solves(self, solves: int) -> int:
+        return self.before["solves"] + solves
+
+    def save(self, states, later, h, successes, alternate, solves, finished=None) -> None:
+        for i in range(self.saved, len(states)):
+            save_npz(state_file(self.path, i), dict(x=states[i].x, eigenvalues=states[i].eigenvalues))
+        self.saved = len(states)
+        arrays = {f"mode_{j}": b.mode for j, b in enumerate(later) if b.mode is not None}
+        if alternate is not None:
+            arrays.update(alternate_x=alternate.x, alternate_eigenvalues=alternate.eigenvalues)
+        meta = dict(problem=self.problem, time=self.total_time(), solves=self.total_solves(solves), h=h,
+                    successes=successes, finished=finished, states=[_state_meta(s) for s in states],
+                    alternate=None if alternate is None else _state_meta(alternate),
+                    later=[dict(intensity=b.intensity, bracket=list(b.bracket), how=b.how,
+                                eigenvalues=[float(v) for v in b.eigenvalues], extrapolated=b.extrapolated)
+                           for b in later])
+        save_checkpoint(self.path, arrays, meta)
+
+    def restore(self, arrays: dict, meta: dict):
+        """(states, instabilities, h, successes, alternate State or None, (completed, reason) or None)."""
+        states = []
+        for i, m in enumerate(meta["states"]):
+            data = load_npz(state_file(self.path, i))
+            states.append(_state_of(m, data["x"], data["eigenvalues"]))
+        self.saved = len(states)
+        self.before = dict(time=meta["time"], solves=meta["solves"])
+        later = [Bifurcation(b["intensity"], tuple(b["bracket"]), b["how"], arrays.get(f"mode_{j}"),
+                             tuple(b["eigenvalues"]), b["extrapolated"]) for j, b in enumerate(meta["later"])]
+        alt = meta["alternate"]
+        alternate = None if alt is None else _state_of(alt, arrays["alternate_x"], arrays["alternate_eigenvalues"])
+        finished = None if meta["finished"] is None else tuple(meta["finished"])
+        return states, later, meta["h"], meta["successes"], alternate, finished
+
+
+def _state_meta(state: State) -> dict:
+    out = {k: getattr(state, k) for k in _STATE_SCALARS}
+    out["energy"], out["stretching"], out["bending"] = (float(out[k]) for k in ("energy", "stretching", "bending"))
+    out["shape"] = {k: float(v) for k, v in dataclasses.asdict(state.shape).items()}
+    return out
+
+
+def _state_of(meta: dict, x: np.ndarray, eigenvalues: np.ndarray) -> State:
+    scalars = {k: meta[k] for k in _STATE_SCALARS}
+    return State(x=x, eigenvalues=eigenvalues, shape=ShapeMeasure(**meta["shape"]), **scalars)

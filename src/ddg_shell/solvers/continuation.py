@@ -18,7 +18,8 @@ current state (with ``keep_states``, each converged state once, in
 there and produces the same curve and states as an uninterrupted run.  The checkpoint is keyed on
 a fingerprint (``checkpoint.fingerprint``) of the problem with the parameter
 set to ``start`` (mesh, material, every form's and constraint's arrays and
-scalars), of ``x_init`` and of the continuation settings: a checkpoint of
+scalars), of ``set_parameter`` (its code and what it captures, e.g. the load
+it scales), of ``x_init`` and of the continuation settings: a checkpoint of
 another problem raises ``CheckpointMismatch`` naming the file and what
 differs (``resume="discard"`` or ``DDG_SHELL_RESUME=discard`` recomputes
 instead), a corrupt one ``CheckpointError``.
@@ -27,15 +28,13 @@ instead), a corrupt one ``CheckpointError``.
 from __future__ import annotations
 
 import logging
-import shutil
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from ..checkpoint import fingerprint, load_npz, resume_from, save_checkpoint, save_npz
+from ..checkpoint import fingerprint, load_npz, resume_from, save_checkpoint, save_npz, state_file
 from .newton import SolveResult, reference_positions, solve
 
 _log = logging.getLogger(__name__)
@@ -131,7 +130,8 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
         settings = dict(start=start, stop=stop, step=step, min_step=min_step, max_step=max_step,
                         grow_after=grow_after, grow_factor=grow_factor, stations=stations, predictor=predictor,
                         keep_states=keep_states, solve_options=plain_options(opts))
-        problem = fingerprint(forms=forms, constraints=constraints, x_init=x_init, settings=settings)
+        problem = fingerprint(forms=forms, constraints=constraints, parameter=set_parameter, x_init=x_init,
+                              settings=settings)
         saved = resume_from(checkpoint, problem, resume)
     if saved is not None:
         arrays, meta = saved
@@ -140,7 +140,7 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
         x = arrays["x"]
         if "x_prev" in arrays:
             x_prev, trial_prev = arrays["x_prev"], meta["trial_prev"]
-        states = [load_npz(_state_file(checkpoint, i))["x"] if keep_states else None
+        states = [load_npz(state_file(checkpoint, i))["x"] if keep_states else None
                   for i in range(len(meta["values"]))]
         steps = [ContinuationStep(v, xs, None, r) for v, xs, r in zip(meta["values"], states, meta["records"])]
         if steps:
@@ -172,10 +172,11 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                 successes = 0
             if checkpoint is not None:
                 if keep_states:
-                    save_npz(_state_file(checkpoint, len(steps) - 1), {"x": x})
+                    save_npz(state_file(checkpoint, len(steps) - 1), {"x": x})
                 save_checkpoint(checkpoint, {"x": x, "x_prev": x_prev}, dict(
                     problem=problem, elapsed=earlier + time.perf_counter() - t0, done=done, h=h,
-                    successes=successes, failures=failures, trial_prev=trial_prev, values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
+                    successes=successes, failures=failures, trial_prev=trial_prev,
+                    values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
         else:
             failures += 1
             successes = 0
@@ -188,21 +189,6 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                                           earlier + time.perf_counter() - t0, failures, x)
     return ContinuationResult(steps, True, "reached the end of the range", earlier + time.perf_counter() - t0,
                               failures, x)
-
-
-def remove_checkpoint(path) -> None:
-    """Delete a continuation checkpoint and its saved states (nothing happens when there are none)."""
-    Path(path).unlink(missing_ok=True)
-    shutil.rmtree(_states_dir(path), ignore_errors=True)
-
-
-def _states_dir(checkpoint) -> Path:
-    return Path(f"{checkpoint}.states")
-
-
-def _state_file(checkpoint, index: int) -> Path:
-    """Where the converged state of step ``index`` of a checkpointed run is kept (``.npz``, written once)."""
-    return _states_dir(checkpoint) / f"step_{index:06d}.npz"
 
 
 def _check_range(start, stop, step, min_step, max_step) -> None:

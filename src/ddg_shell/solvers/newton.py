@@ -83,13 +83,15 @@ class SolveResult:
     converged : whether the residual criterion was met.
     reason : why the iteration stopped.
     iterations : Newton iterations taken.
-    residual_history : reduced residual norm |P^T g| at each iterate (first = initial state).
+    residual : reduced residual norm |P^T g| at x.
+    residual_history : reduced residual norm at each iterate (first = initial state; a failed solve's x
+        is the iterate with the smallest, not necessarily the last).
     energy : total energy at x.
     gradient : (N, 3) total-energy gradient at x (reactions at constrained nodes).
     time : wall time in seconds.
     negative_pivots : negative eigenvalue count of the last unshifted reduced Hessian (None if unknown).
     tolerance : the residual tolerance at x: ``max(atol, rtol * force_scale, floor)``; when
-        ``converged``, ``residual_history[-1] <= tolerance``.
+        ``converged``, ``residual <= tolerance``.
     force_scale : the force scale at x (loads, reference internal force, reactions).
     free_modes : rigid-body modes the constraints leave free (0 for a well-supported problem).
     linear_residual : relative residual of the last linear solve.
@@ -102,6 +104,7 @@ class SolveResult:
     converged: bool
     reason: str
     iterations: int
+    residual: float = np.nan
     residual_history: list = field(default_factory=list)
     energy: float = np.nan
     gradient: np.ndarray | None = None
@@ -123,9 +126,8 @@ class SolveResult:
 
     def __repr__(self):
         state = "converged" if self.converged else "NOT converged"
-        res = self.residual_history[-1] if self.residual_history else np.nan
         return (f"SolveResult({state}: {self.reason}; {self.iterations} iterations, "
-                f"|r| = {res:.3e}, E = {self.energy:.6e}, {self.time:.2f} s)")
+                f"|r| = {self.residual:.3e} (tol {self.tolerance:.1e}), E = {self.energy:.6e}, {self.time:.2f} s)")
 
 
 def reference_positions(forms) -> np.ndarray:
@@ -195,13 +197,13 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
 
     def result(converged, reason, it, neg=None, lin_res=0.0):
         if converged or best is None:
-            state = (x, q, energy, grad, tol, scale)
+            state = (history[-1] if history else np.nan, x, q, energy, grad, tol, scale)
         else:
-            state = best[1:]
-        return SolveResult(x=state[0], q=state[1], converged=converged, reason=reason, iterations=it,
-                           residual_history=history, energy=state[2], gradient=state[3],
-                           time=time.perf_counter() - t_start, negative_pivots=neg, tolerance=state[4],
-                           force_scale=state[5], free_modes=0 if free is None else free.count,
+            state = best
+        return SolveResult(x=state[1], q=state[2], converged=converged, reason=reason, iterations=it,
+                           residual=state[0], residual_history=history, energy=state[3], gradient=state[4],
+                           time=time.perf_counter() - t_start, negative_pivots=neg, tolerance=state[5],
+                           force_scale=state[6], free_modes=0 if free is None else free.count,
                            linear_residual=lin_res, timings=timings)
 
     if not np.isfinite(energy):

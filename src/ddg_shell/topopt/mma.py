@@ -53,13 +53,21 @@ stopping rules and only its designs count as the result.
 Record: one JSON line per evaluation in ``DIR/record.jsonl`` (C, |M|, volume,
 constraint values, design change, Newton iterations, time) and, after every
 evaluation, ``DIR/state.npz`` (design, both equilibria, best feasible design so
-far), written atomically.  ``optimize`` with the same ``DIR`` resumes from
-there (MMA's asymptotes restart; the record and the evaluation budget carry on).
+far, the record's length), both written atomically.  ``optimize`` with the
+same ``DIR`` resumes from there (MMA's asymptotes restart; the record and the
+evaluation budget carry on), only for the same problem: the state is keyed on
+a fingerprint (``checkpoint.fingerprint``) of the mesh, the tape geometry,
+the design field (filter, bounds, interpolation; not the current projection
+``beta``), ``V_f``, the moment bound, the initial design and the settings
+that shape the iterates (algorithm, move, inner iterations, feasibility
+tolerance, projection schedule; budgets and stopping rules may change).
+Another problem's state raises ``CheckpointMismatch``, a corrupt one
+``CheckpointError`` (both naming the file); ``resume="discard"`` (or
+``DDG_SHELL_RESUME=discard``) starts afresh.
 """
 
 from __future__ import annotations
 
-import io
 import json
 import time
 from dataclasses import dataclass
@@ -122,14 +130,32 @@ def _stalled(records: list, settings: MMASettings) -> bool:
     return min(before) - min(recent + [np.inf]) < settings.ftol * min(before)
 
 
-def _load_records(path: Path) -> list:
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+def _load_records(path: Path, n: int) -> list:
+    """The first ``n`` evaluations of ``record.jsonl`` (``n``: the state's count); ``CheckpointError`` naming
+    the file when it is corrupt or holds fewer."""
+    hint = "delete the folder, or rerun with DDG_SHELL_RESUME=discard (resume='discard')"
+    try:
+        records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+    except ValueError as err:
+        raise CheckpointError(f"{path}: corrupt record ({err}); {hint}") from err
+    if len(records) < n:
+        raise CheckpointError(f"{path}: {len(records)} evaluations recorded, the state counts {n}; {hint}")
+    return records[:n]
+
+
+def problem_fingerprint(problem: TwoStateProblem, volume_fraction, moment_max, settings: MMASettings,
+                        xi_init) -> dict:
+    """``checkpoint.fingerprint`` of an optimization (module docstring)."""
+    design = {k: v for k, v in vars(problem.design).items() if k != "beta"}
+    shaping = {k: getattr(settings, k) for k in ("algorithm", "move", "inner_maxeval", "feasibility_tol",
+                                                  "beta_schedule")}
+    return fingerprint(mesh=problem.boom.mesh, geometry=problem.boom.geometry, design=design,
+                       volume_fraction=volume_fraction, moment_max=moment_max, settings=shaping, xi_init=xi_init)
 
 
 def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float | None = None,
-             settings: MMASettings = MMASettings(), out_dir=None, progress=print, xi_init=None) -> OptimizationResult:
+             settings: MMASettings = MMASettings(), out_dir=None, progress=print, xi_init=None,
+             resume: str = "check") -> OptimizationResult:
     """Minimize deployed compliance subject to the volume and (optionally) the folded-moment bound.
 
     Parameters
@@ -142,6 +168,7 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     progress : callable(str) for one line per evaluation (None: silent).
     xi_init : initial design (default uniform at V_f); a resumed record takes precedence.
     """
+    resume : "check" (resume a state of this problem, refuse another's) or "discard" (start afresh).
     import nlopt  # optional dependency (extra [topopt])
 
     design = problem.design
@@ -150,16 +177,17 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     xi0 = design.initial(volume_fraction) if xi_init is None else np.asarray(xi_init, dtype=np.float64)
     best = None  # (C, xi, x1, x2, M, V)
     if out is not None:
+    key = problem_fingerprint(problem, volume_fraction, moment_max, settings, xi_init)
         out.mkdir(parents=True, exist_ok=True)
-        records = _load_records(out / "record.jsonl")
-        state = out / "state.npz"
-        if state.exists() and records:
-            with np.load(state) as f:
-                xi0 = f["xi"]
-                problem.warm_start(f["x_deployed"], f["x_folded"], xi0)
-                if "best_xi" in f.files:
-                    best = (float(f["best_C"]), f["best_xi"], f["best_x1"], f["best_x2"], float(f["best_M"]),
-                            float(f["best_V"]))
+        saved = resume_from(out / "state.npz", key, resume)
+        if saved is not None:
+            f, meta = saved
+            records = _load_records(out / "record.jsonl", meta["records"])
+            xi0 = f["xi"]
+            problem.warm_start(f["x_deployed"], f["x_folded"], xi0)
+            if "best_xi" in f:
+                best = (float(f["best_C"]), f["best_xi"], f["best_x1"], f["best_x2"], float(f["best_M"]),
+                        float(f["best_V"]))
     stages = tuple(float(b) for b in settings.beta_schedule)
     stage = {"index": 0, "start": 0}  # current projection stage and its first record
     if stages and records:
@@ -206,16 +234,13 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
         records.append(rec)
         if feasible and (best is None or ev.C < best[0]):
             best = (ev.C, xi.copy(), problem.x1.copy(), problem.x2.copy(), ev.moment, ev.volume)
-        if out is not None:
-            with open(out / "record.jsonl", "a") as handle:
-                handle.write(json.dumps(rec) + "\n")
+        if out is not None:  # the record first: a state never counts more evaluations than the record holds
+            atomic_write_text(out / "record.jsonl", "".join(json.dumps(r) + "\n" for r in records))
             arrays = dict(xi=xi, x_deployed=problem.x1, x_folded=problem.x2)
             if best is not None:
                 arrays.update(best_C=best[0], best_xi=best[1], best_x1=best[2], best_x2=best[3], best_M=best[4],
                               best_V=best[5])
-            buf = io.BytesIO()
-            np.savez(buf, **arrays)
-            atomic_write_bytes(out / "state.npz", buf.getvalue())
+            save_checkpoint(out / "state.npz", arrays, dict(problem=key, records=len(records)))
         if progress is not None:
             gm = "" if g_m is None else f", g_M {g_m:+.3e}"
             progress(f"  eval {rec['eval']:4d}: C {ev.C:.5f} mJ, |M| {ev.moment:7.3f} N mm, V {ev.volume:.4f} "

@@ -2,8 +2,13 @@
 
 Each cell is one optimization (``run_cell``) writing ``ROOT/<cell id>/``:
 ``record.jsonl``, ``state.npz`` and ``progress.log`` while it runs (``mma.optimize`` resumes from
-them) and ``result.json`` + ``design.npz`` when done; a cell whose
-``result.json`` exists is not run again.  ``run_sweep`` runs the unconstrained
+them) and ``result.json`` + ``design.npz`` when done, all atomically; a cell whose
+``result.json`` exists is not run again.  A finished cell is keyed on a
+fingerprint of its whole ``CellSpec`` (V_f, d, bound, mesh size, geometry,
+optimizer settings, filter radius, bounds, exponent): a root reused with
+another spec raises ``CheckpointMismatch`` naming the file instead of
+handing back another problem's design (``DDG_SHELL_RESUME=discard``
+recomputes); the solid-tape fold is keyed on the geometry and mesh size.  ``run_sweep`` runs the unconstrained
 cells first and then the moment-constrained cells whose bound lies below the
 unconstrained baseline of their (V_f, d) (spec Table 5.2: a bound above the
 baseline is *inactive* and not run); a constrained cell whose optimizer ends
@@ -79,21 +84,30 @@ def build(spec: CellSpec) -> TwoStateProblem:
 
 def solid_fold(spec: CellSpec, root: Path) -> Path:
     """Folded equilibrium of the solid tape on the cell's mesh (computed once, stored under ``root``)."""
+def fold_problem(spec: CellSpec) -> dict:
+    """``checkpoint.fingerprint`` of the solid-tape fold of ``spec``'s mesh (geometry and mesh size)."""
+    return fingerprint(geometry=spec.geometry, h=spec.h)
+
+
     path = Path(root) / f"fold_{mesh_key(spec)}.npz"
-    if not path.exists():
+    if resume_from(path, fold_problem(spec)) is None:
         problem = build(spec)
         t0 = time.perf_counter()
         problem.fold_from_flat()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, x=problem.x2, time=time.perf_counter() - t0)
+        save_checkpoint(path, dict(x=problem.x2), dict(problem=fold_problem(spec), time=time.perf_counter() - t0))
     return path
 
 
 def _start_design(spec: CellSpec, root: Path) -> Path | None:
     """``design.npz`` of the finished cell of the same (V_f, d, h) with the nearest looser bound, or None."""
+def cell_problem(spec: CellSpec) -> dict:
+    """``checkpoint.fingerprint`` of a cell: every field of its spec."""
+    return fingerprint(spec=spec)
+
+
     best, best_bound = None, np.inf
     for path in root.glob(f"vf{spec.Vf:.2f}_d{spec.d:.2f}_M*_h{spec.h:g}/result.json"):
-        r = json.loads(path.read_text())
+        r = read_json(path)
         bound = np.inf if r.get("moment_max") is None else r["moment_max"]
         design = path.parent / "design.npz"
         if r.get("status") == "ok" and bound > spec.moment_max and design.exists() and bound <= best_bound:
@@ -113,20 +127,22 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
         os.environ.setdefault(var, str(threads))
     out = Path(root) / spec.key
     done = out / "result.json"
-    if done.exists():
-        return _check_settings(json.loads(done.read_text()), spec)
+    discard = discard_requested()
+    if done.exists() and not discard:
+        result = read_json(done)
+        check_fingerprint(done, result.get("problem"), cell_problem(spec))
+        return result
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     problem = build(spec)
     xi_init = None
     start = _start_design(spec, Path(root)) if spec.moment_max is not None and spec.start_from_baseline else None
     if start is not None:
-        with np.load(start) as f:  # continue from the nearest looser bound's design (or the unconstrained one)
-            xi_init = f["xi"]
-            problem.warm_start(f["x_deployed"], f["x_folded"], xi_init)
+        f = load_npz(start)  # continue from the nearest looser bound's design (or the unconstrained one)
+        xi_init = f["xi"]
+        problem.warm_start(f["x_deployed"], f["x_folded"], xi_init)
     elif fold_path is not None and Path(fold_path).exists():
-        with np.load(fold_path) as f:
-            problem.warm_start(x_folded=f["x"])
+        problem.warm_start(x_folded=load_checkpoint(fold_path)[0]["x"])
     log = out / "progress.log"
 
     def progress(line: str) -> None:
@@ -135,13 +151,13 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
 
     try:
         res = optimize(problem, spec.Vf, spec.moment_max, spec.settings, out_dir=out, progress=progress,
-                       xi_init=xi_init)
+                       xi_init=xi_init, resume="discard" if discard else "check")
     except StateError as err:
         res = None
         reason = f"equilibrium lost: {err}"
     result = dict(key=spec.key, Vf=spec.Vf, d=spec.d, moment_max=spec.moment_max, h=spec.h,
                   vertices=problem.boom.mesh.n_vertices, design_variables=problem.design.n,
-                  radius=problem.design.radius, penal=spec.penal, rho_min=spec.rho_min)
+                  radius=problem.design.radius, penal=spec.penal, rho_min=spec.rho_min, problem=cell_problem(spec))
     if res is None:
         result.update(status="infeasible", reason=reason, C=None, M=None, volume=None, evaluations=0)
     else:
@@ -149,28 +165,10 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
         result.update(status="ok" if ok else "infeasible", reason=res.reason, C=res.C, M=res.M, volume=res.volume,
                       total_volume=problem.design.total_volume_fraction(res.xi), evaluations=res.evaluations,
                       optimizer_time=res.time, beta=res.beta)
-        np.savez_compressed(out / "design.npz", xi=res.xi, rho=problem.design.densities(res.xi),
-                            x_deployed=res.x_deployed, x_folded=res.x_folded)
+        save_npz(out / "design.npz", dict(xi=res.xi, rho=problem.design.densities(res.xi),
+                                          x_deployed=res.x_deployed, x_folded=res.x_folded), compressed=True)
     result["time"] = time.perf_counter() - t0
     atomic_write_text(done, json.dumps(result, indent=1))
-    return result
-
-
-def _check_settings(result: dict, spec: CellSpec) -> dict:
-    """A finished cell's result, if it ran with ``spec``'s interpolation, filter and bound on rho.
-
-    The cell key names (V_f, d, bound, h) only, so a root reused with another
-    ``penal``, ``radius`` or ``rho_min`` would otherwise hand back designs of
-    the other problem.  Results written before these fields were recorded
-    carry no ``penal`` / ``rho_min`` and are accepted.
-    """
-    wanted = dict(penal=spec.penal, rho_min=spec.rho_min)
-    if spec.radius is not None:
-        wanted["radius"] = spec.radius
-    clash = {k: (result[k], v) for k, v in wanted.items() if result.get(k) is not None and abs(result[k] - v) > 1e-12}
-    if clash:
-        detail = ", ".join(f"{k} {was:g} (asked {now:g})" for k, (was, now) in clash.items())
-        raise ValueError(f"cell {spec.key} under this root ran with {detail}; use another root or remove the cell")
     return result
 
 
