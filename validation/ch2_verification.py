@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 import ddg_shell as ds
+from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell import problems as pb
 from ddg_shell.constraints import ConstraintMap
@@ -47,7 +48,6 @@ from ddg_shell.post import (Check, Column, SuiteResult, checks_table, convergenc
                             write_state, write_table)
 
 
-from ddg_shell.checkpoint import atomic_write_text
 @dataclass(frozen=True)
 class Levels:
     """Target edge lengths of each mesh sequence (halved per level)."""

@@ -75,7 +75,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..checkpoint import atomic_write_bytes
+from ..checkpoint import CheckpointError, atomic_write_text, fingerprint, resume_from, save_checkpoint
 from .problem import Evaluation, StateError, TwoStateProblem
 
 
@@ -167,8 +167,8 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     out_dir : folder of the record and state (resumes from it when present); None keeps nothing.
     progress : callable(str) for one line per evaluation (None: silent).
     xi_init : initial design (default uniform at V_f); a resumed record takes precedence.
-    """
     resume : "check" (resume a state of this problem, refuse another's) or "discard" (start afresh).
+    """
     import nlopt  # optional dependency (extra [topopt])
 
     design = problem.design
@@ -176,8 +176,8 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     records: list = []
     xi0 = design.initial(volume_fraction) if xi_init is None else np.asarray(xi_init, dtype=np.float64)
     best = None  # (C, xi, x1, x2, M, V)
-    if out is not None:
     key = problem_fingerprint(problem, volume_fraction, moment_max, settings, xi_init)
+    if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         saved = resume_from(out / "state.npz", key, resume)
         if saved is not None:

@@ -37,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..checkpoint import atomic_write_text
+from ..checkpoint import (atomic_write_text, check_fingerprint, discard_requested, fingerprint, load_checkpoint,
+                          load_npz, read_json, resume_from, save_checkpoint, save_npz)
 from .design import DesignField
 from .mma import MMASettings, optimize
 from .problem import StateError, TwoStateProblem
@@ -82,13 +83,13 @@ def build(spec: CellSpec) -> TwoStateProblem:
     return TwoStateProblem(boom, design)
 
 
-def solid_fold(spec: CellSpec, root: Path) -> Path:
-    """Folded equilibrium of the solid tape on the cell's mesh (computed once, stored under ``root``)."""
 def fold_problem(spec: CellSpec) -> dict:
     """``checkpoint.fingerprint`` of the solid-tape fold of ``spec``'s mesh (geometry and mesh size)."""
     return fingerprint(geometry=spec.geometry, h=spec.h)
 
 
+def solid_fold(spec: CellSpec, root: Path) -> Path:
+    """Folded equilibrium of the solid tape on the cell's mesh (computed once, stored under ``root``)."""
     path = Path(root) / f"fold_{mesh_key(spec)}.npz"
     if resume_from(path, fold_problem(spec)) is None:
         problem = build(spec)
@@ -98,13 +99,13 @@ def fold_problem(spec: CellSpec) -> dict:
     return path
 
 
-def _start_design(spec: CellSpec, root: Path) -> Path | None:
-    """``design.npz`` of the finished cell of the same (V_f, d, h) with the nearest looser bound, or None."""
 def cell_problem(spec: CellSpec) -> dict:
     """``checkpoint.fingerprint`` of a cell: every field of its spec."""
     return fingerprint(spec=spec)
 
 
+def _start_design(spec: CellSpec, root: Path) -> Path | None:
+    """``design.npz`` of the finished cell of the same (V_f, d, h) with the nearest looser bound, or None."""
     best, best_bound = None, np.inf
     for path in root.glob(f"vf{spec.Vf:.2f}_d{spec.d:.2f}_M*_h{spec.h:g}/result.json"):
         r = read_json(path)
