@@ -117,18 +117,18 @@ def test_interrupted_branch_resumes_mid_way(ch4, setup, tmp_path, monkeypatch):
     keep = ch4.keep_opposite
     straight = ch4.run_branch(tape, "s", 0.0, 3.0, schedule, tmp_path, keep=keep)
     n_straight, solves[:] = len(solves), []
-    real_record = tape.record
+    real_record = ch4.Tape.record
 
-    def interrupted(x, res, theta):
+    def interrupted(self, x, res, theta):
         if len(solves) > 3:
             raise KeyboardInterrupt  # as a SIGINT after the third converged step
-        return real_record(x, res, theta)
+        return real_record(self, x, res, theta)
 
-    monkeypatch.setattr(tape, "record", interrupted)
+    monkeypatch.setattr(ch4.Tape, "record", interrupted)  # on the class: the tape's own state stays as it was
     with pytest.raises(KeyboardInterrupt):
         ch4.run_branch(tape, "r", 0.0, 3.0, schedule, tmp_path, keep=keep)
     assert not (tmp_path / "branch_r.npz").exists() and (tmp_path / "checkpoints" / "branch_r.npz").exists()
-    monkeypatch.setattr(tape, "record", real_record)
+    monkeypatch.setattr(ch4.Tape, "record", real_record)
     monkeypatch.setenv("DDG_SHELL_RESUME", "1")
     solves[:] = []
     resumed = ch4.run_branch(tape, "r", 0.0, 3.0, schedule, tmp_path, keep=keep)

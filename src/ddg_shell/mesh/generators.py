@@ -167,7 +167,7 @@ def _rectangle_polygon(box, points, tol):
     return np.array(vertices), np.array(side), points[~on_side]
 
 
-def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
+def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False, refine=None):
     """Triangulate the chart rectangle ``[u0, u1] x [v0, v1]`` with gmsh.
 
     Parameters
@@ -185,6 +185,10 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
         Identify the sides ``u = u0`` and ``u = u1``: their nodes are made to
         coincide in ``v`` and the ``u = u1`` copies are merged into the
         ``u = u0`` ones.
+    refine : (h_point, radius), optional
+        Local refinement at the required ``points`` (unstructured only): the
+        target edge length grows linearly from ``h_point`` at a point to ``h``
+        at chart distance ``radius`` from it (both length units).
 
     Returns
     -------
@@ -202,6 +206,7 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
                             np.column_stack([np.full(left.sum(), u1), points[left, 1]])])
     if structured not in (False, True, "alternate"):
         raise ValueError(f"structured must be False, True or 'alternate'; got {structured!r}")
+    size = _refined_size(h, points, refine, structured)
     du = dv = h
     if structured:
         nu = _grid_count(u1 - u0, h, (points[:, 0] - u0) / (u1 - u0))
@@ -219,8 +224,14 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
             seg = np.linalg.norm(vertices[(i + 1) % len(vertices)] - vertices[i])
             if structured:
                 gmsh.model.mesh.setTransfiniteCurve(tag, int(round(seg / (du if k % 2 == 0 else dv))) + 1)
-            elif periodic_u and k % 2 == 1:
+            elif periodic_u and k % 2 == 1 and size is None:
                 gmsh.model.mesh.setTransfiniteCurve(tag, max(1, math.ceil(seg / h - 1e-9)) + 1)
+        if size is not None:
+            gmsh.model.mesh.setSizeCallback(lambda dim, tag, x, y, z, lc: size(x, y))
+            if periodic_u:  # the u = u1 side's segments copy the u = u0 side's (listed in reverse order)
+                left, right = np.asarray(ltags)[side == 3], np.asarray(ltags)[side == 1]
+                shift = [1, 0, 0, u1 - u0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]
+                gmsh.model.mesh.setPeriodic(1, right.tolist(), left[::-1].tolist(), shift)
         if structured:
             corners = [ptags[i] for i in np.nonzero(np.diff(side, prepend=-1))[0]]
             gmsh.model.mesh.setTransfiniteSurface(surf, _ARRANGEMENT[structured], corners)
@@ -232,6 +243,23 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False):
     if periodic_u:
         uv, tris = _merge_periodic_u(uv, tris, u0, u1, tol)
     return uv, tris
+
+
+def _refined_size(h, points, refine, structured):
+    """Size function ``(u, v) -> edge length`` of ``refine = (h_point, radius)`` at ``points``, or None."""
+    if refine is None:
+        return None
+    h_point, radius = refine
+    _check_positive(h_point=h_point, radius=radius)
+    if structured:
+        raise ValueError("refine is for unstructured meshes (structured=False); a structured grid is uniform")
+    if h_point > h or len(points) == 0:
+        raise ValueError(f"refine needs required points and h_point <= h; got h_point = {h_point}, h = {h}, "
+                         f"{len(points)} points")
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    return lambda u, v: float(min(h, h_point + (h - h_point) * tree.query((u, v))[0] / radius))
 
 
 def _snap(uv, box, spacing, tol):
@@ -438,7 +466,8 @@ def spherical_cap(R: float, theta: float, h: float, structured: bool = False) ->
 _AXIS_SHIFT = {"y": 0, "z": 1, "x": 2}
 
 
-def cylinder(R: float, L: float, h: float, axis: str = "y", structured: bool | str = False) -> ShellMesh:
+def cylinder(R: float, L: float, h: float, axis: str = "y", structured: bool | str = False,
+             refine: tuple[float, float] | None = None) -> ShellMesh:
     """Closed cylinder (periodic around, open at both ends) of radius ``R`` and length ``L``.
 
     For ``axis="y"``: ``y in [0, L]``, ``x = R sin(phi)``, ``z = R cos(phi)``.
@@ -452,27 +481,35 @@ def cylinder(R: float, L: float, h: float, axis: str = "y", structured: bool | s
     coordinates that jump by ``2 pi R``).  The load points at ``phi = 0`` and
     ``phi = pi``, mid-length (``(0, L/2, +R)`` and ``(0, L/2, -R)`` for axis
     y), are mesh vertices.  Normals point outward.  Needs ``h <= min(L, 2 pi R / 3)``.
+    ``refine = (h_point, radius)`` (unstructured only) refines around the two
+    load points: target edge ``h_point`` there, growing linearly to ``h`` at
+    distance ``radius`` (length units, measured in the chart).
     """
     _check_positive(R=R, L=L)
     if axis not in _AXIS_SHIFT:
         raise ValueError(f"axis must be 'x', 'y' or 'z'; got {axis!r}")
     _check_h(h, min(L, 2 * math.pi * R / 3), "cylinder's length or a third of its circumference")
     loads = [(0.0, L / 2), (math.pi * R, L / 2)]
-    uv, tris = _mesh_rectangle_chart((0.0, 2 * math.pi * R, 0.0, L), h, structured, loads, periodic_u=True)
+    uv, tris = _mesh_rectangle_chart((0.0, 2 * math.pi * R, 0.0, L), h, structured, loads, periodic_u=True,
+                                     refine=refine)
     X = _cylinder_map(uv, R)
     return _shell(np.roll(X, _AXIS_SHIFT[axis], axis=1), tris, uv)
 
 
-def cylindrical_patch(R: float, angle: float, L: float, h: float, structured: bool | str = False) -> ShellMesh:
+def cylindrical_patch(R: float, angle: float, L: float, h: float, structured: bool | str = False,
+                      points=None, refine: tuple[float, float] | None = None) -> ShellMesh:
     """Open cylindrical panel: axis y, ``phi in [-angle/2, angle/2]``, ``y in [0, L]``.
 
     ``x = R sin(phi)``, ``z = R cos(phi)`` (the panel's crown is at +z),
     ``0 < angle < 2 pi``.  ``chart = (R phi, y)``.  Normals point outward.
+    ``points`` (k, 2), optional: chart points ``(R phi, y)`` that must be
+    vertices; ``refine = (h_point, radius)`` (unstructured only) refines
+    around them as in ``cylinder``.
     """
     _check_positive(R=R, L=L)
     _check_angle("angle", angle, 2 * math.pi, "2 pi")
     _check_h(h, min(L, R * angle), "panel's length or arc width")
-    uv, tris = _mesh_rectangle_chart((-R * angle / 2, R * angle / 2, 0.0, L), h, structured)
+    uv, tris = _mesh_rectangle_chart((-R * angle / 2, R * angle / 2, 0.0, L), h, structured, points, refine=refine)
     return _shell(_cylinder_map(uv, R), tris, uv)
 
 
