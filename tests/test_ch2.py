@@ -100,3 +100,27 @@ def test_smoke_level_writes_the_report(suite, targets, tmp_path):
     for name in ("cantilever_convergence", "pinched_cylinder_error_vs_time", "clamped_plate_deformed"):
         assert (out / f"{name}.png").stat().st_size > 0
     assert (out / "pinched_cylinder_deformed.vtu").exists()
+
+
+def test_local_orders_and_asymptotic_start(suite):
+    """error = h on halving meshes: every local order is 1; a pre-asymptotic coarsest mesh is excluded."""
+    h = 0.2 / 2.0 ** np.arange(5)
+    assert suite.local_orders(h, h) == pytest.approx(np.ones(4), rel=1e-12)
+    assert suite.asymptotic_start(h, h, 1.0) == 0
+    error = h.copy()
+    error[0] = 0.1 * h[1]  # lucky coarsest mesh: error grows on the first refinement (local order -3.3)
+    assert suite.asymptotic_start(h, error, 1.0) == 1
+    stalled = np.array([0.2, 0.1, 0.1, 0.05, 0.025])  # local orders 1, 0, 1, 1: the stall moves the start past it
+    assert suite.asymptotic_start(h, stalled, 1.0) == 2
+    assert suite.asymptotic_start(h, h ** 3, 1.0) == 4  # order 3, outside [0.5, 2]: only the last mesh
+
+
+def test_load_refinement_makes_the_pinched_cylinder_independent_of_the_load_triangulation(suite):
+    """On the uniform periodic mesh (h = 15) the two loads, triangulated differently, deflect 1 % apart;
+    refined at the loads (LOAD_REFINEMENT) they agree to 0.3 %, and the mean is within 2 % of w_ref."""
+    rows = suite.run_cylinder([15.0], "full", keep=False)[0] + \
+        suite.run_cylinder([15.0], "full", keep=False, refine=True)[0]
+    uniform, refined = rows
+    assert uniform["load_split"] > 0.005
+    assert refined["load_split"] < 0.003
+    assert refined["rel_err"] < 0.02

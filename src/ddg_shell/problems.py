@@ -124,7 +124,7 @@ def patch_test(h: float = 0.25, *, L: float = 10.0, b: float = 1.0, t: float = 0
 
 def pinched_cylinder(h: float = 30.0, *, R: float = 300.0, L: float = 600.0, t: float = 3.0, E: float = 3e6,
                      nu: float = 0.3, P: float = 1.0, w_ref: float = 1.82488e-5, model: str = "full",
-                     structured: bool = False) -> Problem:
+                     structured: bool = False, refine: tuple[float, float] | None = None) -> Problem:
     """Pinched cylinder (spec 2.4, Table 2.3): full model or its 1/8 symmetry model.
 
     Axis y, ``y in [0, L]``; radial point loads ``P`` pinch the diameter at
@@ -145,19 +145,25 @@ def pinched_cylinder(h: float = 30.0, *, R: float = 300.0, L: float = 600.0, t: 
         ``"octant"``: the 1/8 model on that mesh's octant ``x, z >= 0,
         y <= L/2`` (see ``_octant_model``); load ``P / 4`` at ``(0, L/2, R)``.
         It gives the ``"mirrored"`` answer with about 1/8 of the unknowns.
+
+    refine
+        ``(h_point, radius)``: unstructured meshes refined at the load points
+        (edge ``h_point`` at a load, growing linearly to ``h`` at distance
+        ``radius``, length units; ``mesh.cylinder``).  On the mirrored and
+        octant meshes the octant is refined at its load corner before mirroring.
     """
     material = Material(E, nu, t)
     info = dict(R=R, L=L, t=t, E=E, nu=nu, P=P, model=model)
     if model == "octant":
-        mesh, density, constraints, load, full = _octant_model(R, L, h, structured)
+        mesh, density, constraints, load, full = _octant_model(R, L, h, structured, refine)
         shell = ShellEnergy(mesh, material, density=density)
         forms = shell + NodalLoad(mesh, load, (0.0, 0.0, -P / 4.0))
         info.update(n_vertices_full=full.n_vertices, n_real_faces=int(density.sum()), full_mesh=full)
         return Problem("pinched_cylinder", mesh, shell, forms, constraints, w_ref, load, info=info)
     if model == "full":
-        mesh = meshes.cylinder(R, L, h, axis="y", structured=structured)
+        mesh = meshes.cylinder(R, L, h, axis="y", structured=structured, refine=refine)
     elif model == "mirrored":
-        mesh = _mirrored_cylinder_mesh(R, L, h, structured)
+        mesh = _mirrored_cylinder_mesh(R, L, h, structured, refine)
     else:
         raise ValueError(f"model must be 'full', 'mirrored' or 'octant'; got {model!r}")
     load = meshes.vertices_near(mesh, [(0.0, L / 2, R), (0.0, L / 2, -R)], tol=1e-6 * R)
@@ -171,14 +177,15 @@ def pinched_cylinder(h: float = 30.0, *, R: float = 300.0, L: float = 600.0, t: 
 
 
 # ------------------------------------------------------------- symmetry helpers of the pinched cylinder
-def _octant_mesh(R: float, L: float, h: float, structured: bool) -> tuple[np.ndarray, np.ndarray]:
+def _octant_mesh(R: float, L: float, h: float, structured: bool, refine=None) -> tuple[np.ndarray, np.ndarray]:
     """Octant ``phi in [0, pi/2]`` (x, z >= 0), ``y in [0, L/2]`` of the cylinder with axis y.
 
     A ``cylindrical_patch`` (``phi in [-pi/4, pi/4]``) rotated by pi/4 about y;
     coordinates on the planes x = 0 and z = 0 are snapped to exactly zero.
     Returns positions (N, 3) and outward-oriented faces (F, 3).
     """
-    patch = meshes.cylindrical_patch(R, np.pi / 2, L / 2, h, structured=structured)
+    load = (-R * np.pi / 4, L / 2)  # chart point of the load (0, L/2, R), a corner of the patch
+    patch = meshes.cylindrical_patch(R, np.pi / 2, L / 2, h, structured=structured, points=[load], refine=refine)
     X = patch.X @ rotation_matrix((0.0, 1.0, 0.0), np.pi / 4).T
     tol = 1e-9 * R
     X[np.abs(X[:, 0]) < tol, 0] = 0.0
@@ -200,9 +207,9 @@ def _mirror(X: np.ndarray, faces: np.ndarray, axis: int, centre: float, tol: flo
     return np.vstack([X, X_mirror]), np.vstack([faces, index[faces][:, [0, 2, 1]]])
 
 
-def _mirrored_cylinder_mesh(R: float, L: float, h: float, structured: bool) -> ShellMesh:
+def _mirrored_cylinder_mesh(R: float, L: float, h: float, structured: bool, refine=None) -> ShellMesh:
     """Closed cylinder mesh with the three mirror symmetries of the pinched-cylinder problem."""
-    X, faces = _octant_mesh(R, L, h, structured)
+    X, faces = _octant_mesh(R, L, h, structured, refine)
     tol = 1e-9 * R
     for axis, centre in ((0, 0.0), (2, 0.0), (1, L / 2)):
         X, faces = _mirror(X, faces, axis, centre, tol)
@@ -240,7 +247,7 @@ class MirrorImages:
         return cols
 
 
-def _octant_model(R: float, L: float, h: float, structured: bool):
+def _octant_model(R: float, L: float, h: float, structured: bool, refine=None):
     """1/8 pinched-cylinder model on the octant of the mirrored mesh, with one ghost layer.
 
     Real faces are those of the octant ``x, z > 0, y < L/2``.  Ghost faces, the
@@ -253,7 +260,7 @@ def _octant_model(R: float, L: float, h: float, structured: bool):
 
     Returns ``(mesh, density (F,), constraints, load node (1,), the full mirrored mesh)``.
     """
-    full = _mirrored_cylinder_mesh(R, L, h, structured)
+    full = _mirrored_cylinder_mesh(R, L, h, structured, refine)
     mesh, density = _octant_with_ghost_layer(full, L)
     constraints = _octant_constraints(mesh, L, R)
     load = np.array([meshes.vertices_near(mesh, [0.0, L / 2, R], tol=1e-6 * R)])
@@ -334,13 +341,18 @@ def _octant_fixed_components(X: np.ndarray, L: float, tol: float) -> np.ndarray:
     return fixed
 
 
-def radial_deflection(problem: Problem, x: np.ndarray) -> float:
-    """Mean inward radial displacement of the measured nodes of a cylinder with axis y (length units)."""
+def radial_deflections(problem: Problem, x: np.ndarray) -> np.ndarray:
+    """(k,) inward radial displacement of each measured node of a cylinder with axis y (length units)."""
     nodes = problem.measure_nodes
     X = problem.mesh.X[nodes]
     radial = X[:, [0, 2]] / np.linalg.norm(X[:, [0, 2]], axis=1, keepdims=True)
     u = (x[nodes] - X)[:, [0, 2]]
-    return float(-np.einsum("ij,ij->i", u, radial).mean())
+    return -np.einsum("ij,ij->i", u, radial)
+
+
+def radial_deflection(problem: Problem, x: np.ndarray) -> float:
+    """Mean inward radial displacement of the measured nodes of a cylinder with axis y (length units)."""
+    return float(radial_deflections(problem, x).mean())
 
 
 def clamped_plate(h: float = 0.1, *, R: float = 1.0, t: float = 0.01, E: float = 1e7, nu: float = 0.3,
