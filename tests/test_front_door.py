@@ -82,9 +82,10 @@ def test_index_rows_and_verdicts(tmp_path):
         in text
 
 
-def test_validate_unknown_suite():
-    with pytest.raises(SystemExit, match="unknown suite"):
-        main(["validate", "nope"])
+def test_validate_unknown_suite(capsys):
+    assert main(["validate", "nope"]) == 2  # an input error: one line on stderr, exit status 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "invalid choice: 'nope'" in err and "stability" in err
 
 
 def test_write_table_keeps_dotted_stems(tmp_path):

@@ -4,6 +4,11 @@ Validation suites live in the source tree's ``validation/`` folder (one
 module per thesis chapter, each exposing ``run(level, out_dir) -> SuiteResult``);
 ``validate`` runs them and writes the summary ``DIR/index.md`` (``post.index``);
 they are found next to the installed package of an editable install.
+
+Input errors (a missing file, an unknown suite or field, a bad option value,
+a mesh size that would make too many triangles) print one line
+``ddg-shell: error: ...`` to stderr and exit with status 2, without a
+traceback; a failed validation check exits with status 1.
 """
 
 from __future__ import annotations
@@ -15,6 +20,20 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from .errors import DDGShellError
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported as one line on stderr, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``prog: error: message``, exit 2) instead of usage + message."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
 
 @dataclass(frozen=True)
 class Suite:
@@ -48,7 +67,7 @@ def _validation_dir() -> Path:
 def _load_suite(name: str):
     path = _validation_dir() / SUITES[name].module
     if not path.exists():
-        raise SystemExit(f"validation suite {name!r} not found at {path}; the suites ship with the source "
+        raise UsageError(f"validation suite {name!r} not found at {path}; the suites ship with the source "
                          "tree: clone the repository and install it with `pip install -e .`")
     spec = importlib.util.spec_from_file_location(f"ddg_validation_{name}", path)
     module = importlib.util.module_from_spec(spec)
@@ -70,10 +89,9 @@ def _cmd_validate(args) -> int:
     level = "quick" if args.quick else args.level
     available = [name for name, suite in SUITES.items() if (_validation_dir() / suite.module).exists()]
     names = available if args.suite in (None, "all") else [args.suite]
-    for name in names:
-        if name not in SUITES:
-            raise SystemExit(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
     estimate = sum(getattr(SUITES[n], f"{level}_s") for n in names)
     print(f"== ddg-shell validate: {', '.join(names)} at level {level}, roughly {_duration(estimate)} on 2 cores; "
           f"reports in {out}")
@@ -101,21 +119,48 @@ def _duration(seconds: float) -> str:
 def _cmd_view(args) -> int:
     from .post.view import render_vtu
 
-    out = render_vtu(args.file, args.png, field=args.field)
+    if not Path(args.file).is_file():
+        raise UsageError(f"{args.file}: no such file")
+    try:
+        out = render_vtu(args.file, args.png, field=args.field)
+    except (ValueError, OSError) as err:  # unreadable file, no triangles, unknown field, unwritable PNG
+        raise UsageError(str(err)) from None
     print(f"wrote {out}")
     return 0
 
 
+def _edge_length(text: str) -> float:
+    """``--h`` of the demo: a mesh size in (0, 1] (the demo strip is 1 wide)."""
+    try:
+        h = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 < h <= 1:
+        raise argparse.ArgumentTypeError(f"must lie in (0, 1] (the demo strip is 10 x 1); got {text}")
+    return h
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="ddg-shell", description="Discrete Kirchhoff-Love shells")
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit status (0 ok, 1 failed, 2 bad input)."""
+    try:
+        return _main(argv)
+    except (UsageError, DDGShellError) as err:
+        print(f"ddg-shell: error: {err}", file=sys.stderr)
+        return 2
+
+
+def _main(argv) -> int:
+    parser = _Parser(prog="ddg-shell", description="Discrete Kirchhoff-Love shells")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="log solver progress (every Newton iteration and continuation step)")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="solve the spec's cantilever on a small mesh and compare with Euler-Bernoulli")
-    demo.add_argument("--h", type=float, default=0.25, help="target edge length (default 0.25: ~250 vertices)")
+    demo.add_argument("--h", type=_edge_length, default=0.25,
+                      help="target edge length in (0, 1] (default 0.25: ~250 vertices)")
     demo.set_defaults(func=_cmd_demo)
     val = sub.add_parser("validate", help="run validation suites and write their reports")
-    val.add_argument("suite", nargs="?", default=None, help=f"one of {', '.join(SUITES)} or 'all' (default all)")
+    val.add_argument("suite", nargs="?", default=None, choices=[*SUITES, "all"],
+                     help=f"one of {', '.join(SUITES)} or 'all' (default all)")
     val.add_argument("--level", choices=("quick", "full"), default="quick")
     val.add_argument("--quick", action="store_true", help="same as --level quick")
     val.add_argument("--out", default="reports", help="report folder (default ./reports)")

@@ -26,15 +26,74 @@ from .errors import ConstraintError
 from .mesh.shell_mesh import ShellMesh
 
 
-def _nodes_array(nodes, n_vertices: int, what: str) -> np.ndarray:
-    nodes = np.unique(np.asarray(nodes, dtype=np.int64).ravel())
-    if nodes.size == 0:
+def node_indices(nodes, n_vertices: int, what: str = "nodes", unique: bool = True) -> np.ndarray:
+    """(k,) int64 vertex indices of a node set, validated.
+
+    Parameters
+    ----------
+    nodes : array_like of int, or boolean mask
+        Integer vertex indices (any shape, flattened; a scalar is one node),
+        or a boolean mask of shape ``(n_vertices,)`` whose True entries are
+        the nodes (as ``X[:, 0] == 0`` gives).  Floating-point arrays are
+        refused, even integer-valued ones (``[0.0, 1.0]``): a 0/1 float mask
+        would otherwise silently become nodes 0 and 1; convert with
+        ``np.asarray(nodes, dtype=int)`` or ``np.nonzero(mask)[0]``.
+    n_vertices : int
+        Vertex count of the mesh the indices refer to.
+    what : str
+        Name of the argument, used in error messages (e.g. ``"Clamp nodes"``).
+    unique : bool
+        Sort and drop repeats (default); ``False`` keeps the given order and
+        repeats (loads given per node).
+
+    Raises
+    ------
+    ConstraintError
+        On an empty set, a mask of the wrong length, non-integer values
+        (floats, NaN, strings) or indices outside ``0 .. n_vertices - 1``.
+    """
+    arr = np.asarray(nodes)
+    if arr.dtype == bool:
+        if arr.shape != (n_vertices,):
+            raise ConstraintError(f"{what}: a boolean mask must have one entry per vertex, shape ({n_vertices},); "
+                                  f"got shape {arr.shape}")
+        arr = np.nonzero(arr)[0]
+    elif arr.size and not np.issubdtype(arr.dtype, np.integer):
+        sample = arr.ravel()[:3].tolist()
+        raise ConstraintError(f"{what}: node indices must be integers or a boolean mask; got {arr.dtype} values "
+                              f"{sample} (convert whole numbers with np.asarray(nodes, dtype=int))")
+    arr = arr.astype(np.int64).ravel()
+    if arr.size == 0:
         raise ConstraintError(f"{what}: empty node set")
-    if nodes.min() < 0 or nodes.max() >= n_vertices:
-        bad = nodes[(nodes < 0) | (nodes >= n_vertices)]
-        raise ConstraintError(f"{what}: node indices {bad[:10].tolist()} do not exist "
+    outside = (arr < 0) | (arr >= n_vertices)
+    if outside.any():
+        raise ConstraintError(f"{what}: node indices {np.unique(arr[outside])[:10].tolist()} do not exist "
                               f"(mesh has {n_vertices} vertices)")
-    return nodes
+    return np.unique(arr) if unique else arr
+
+
+def vector3(value, what: str) -> np.ndarray:
+    """A finite (3,) float vector; ``ValueError`` naming ``what`` otherwise (e.g. a 2-vector force)."""
+    v = np.asarray(value, dtype=np.float64)
+    if v.shape != (3,):
+        raise ValueError(f"{what} must be a 3-vector (x, y, z components); got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{what} is not finite: {v.tolist()}")
+    return v
+
+
+def node_vectors(values, n_nodes: int, what: str) -> np.ndarray:
+    """(n_nodes, 3) float rows from one 3-vector (shared by all nodes) or one row per node; finite.
+
+    Raises ``ValueError`` naming ``what`` for any other shape or a non-finite entry.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.shape != (3,) and v.shape != (n_nodes, 3):
+        raise ValueError(f"{what} must be one 3-vector or one row per node, shape (3,) or ({n_nodes}, 3); "
+                         f"got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{what} is not finite")
+    return np.broadcast_to(v, (n_nodes, 3)).copy()
 
 
 def rotation_matrix(axis, angle: float) -> np.ndarray:
@@ -51,22 +110,25 @@ class Clamp:
     Parameters
     ----------
     mesh : ShellMesh
-    nodes : array of int
+    nodes : array of int or boolean mask
+        See ``node_indices``.
     components : iterable of {0, 1, 2}
         Which coordinates are fixed (default all three).
     displacement : (3,) or (k, 3), optional
-        Prescribed displacement of the fixed components (default zero).
+        Prescribed displacement of the fixed components (default zero); rows
+        follow the given ``nodes`` (the first row of a repeated node counts).
     """
 
     def __init__(self, mesh: ShellMesh, nodes, components=(0, 1, 2), displacement=None):
         self.mesh = mesh
-        self.nodes = _nodes_array(nodes, mesh.n_vertices, "Clamp")
-        comps = sorted(set(int(c) for c in components))
-        if not comps or comps[0] < 0 or comps[-1] > 2:
-            raise ConstraintError(f"Clamp components must be a non-empty subset of (0, 1, 2); got {components}")
-        self.components = np.array(comps)
+        given = node_indices(nodes, mesh.n_vertices, "Clamp nodes", unique=False)
+        self.nodes, first = np.unique(given, return_index=True)
+        comps = np.unique(np.asarray(components).ravel())
+        if not (comps.size and np.issubdtype(comps.dtype, np.integer) and np.isin(comps, (0, 1, 2)).all()):
+            raise ConstraintError(f"Clamp components must be a non-empty subset of (0, 1, 2); got {components!r}")
+        self.components = comps.astype(np.int64)
         self.displacement = (np.zeros((len(self.nodes), 3)) if displacement is None
-                             else np.broadcast_to(np.asarray(displacement, float), (len(self.nodes), 3)).copy())
+                             else node_vectors(displacement, len(given), "Clamp displacement")[first])
 
     def claimed_dofs(self) -> np.ndarray:
         return (3 * self.nodes[:, None] + self.components[None, :]).ravel()
@@ -86,7 +148,8 @@ class RigidBlock:
     Parameters
     ----------
     mesh : ShellMesh
-    nodes : array of int
+    nodes : array of int or boolean mask
+        See ``node_indices``.
     directions : (n_d, 3), optional
         Free translation directions (orthonormalized); empty = no translation.
     axis, center, angle :
@@ -96,19 +159,24 @@ class RigidBlock:
 
     def __init__(self, mesh: ShellMesh, nodes, directions=(), axis=(0.0, 1.0, 0.0), center=None, angle=0.0):
         self.mesh = mesh
-        self.nodes = _nodes_array(nodes, mesh.n_vertices, type(self).__name__)
-        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        self.nodes = node_indices(nodes, mesh.n_vertices, f"{type(self).__name__} nodes")
+        d = np.asarray(directions, dtype=np.float64)
+        if d.size % 3 or not np.all(np.isfinite(d)):
+            raise ConstraintError(f"{type(self).__name__} directions must be finite 3-vectors; got {d.tolist()}")
+        d = d.reshape(-1, 3)
         if len(d):
             q, r = np.linalg.qr(d.T)
             if np.any(np.abs(np.diag(r)) < 1e-12):
                 raise ConstraintError("block translation directions are linearly dependent")
             d = q.T
         self.directions = d
-        self.axis = np.asarray(axis, dtype=np.float64)
+        self.axis = vector3(axis, "rotation axis")
         if np.linalg.norm(self.axis) == 0:
             raise ConstraintError("rotation axis must be non-zero")
-        self.center = mesh.X[self.nodes].mean(axis=0) if center is None else np.asarray(center, float)
+        self.center = mesh.X[self.nodes].mean(axis=0) if center is None else vector3(center, "rotation center")
         self.angle = float(angle)
+        if not np.isfinite(self.angle):
+            raise ConstraintError(f"rotation angle must be finite; got {angle}")
 
     def claimed_dofs(self) -> np.ndarray:
         return (3 * self.nodes[:, None] + np.arange(3)[None, :]).ravel()
@@ -236,14 +304,19 @@ class ConstraintMap:
 
 
 def reaction_forces(gradient: np.ndarray, nodes) -> np.ndarray:
-    """(k, 3) reactions at ``nodes``: the total-energy gradient there (support force on the shell)."""
-    return np.asarray(gradient).reshape(-1, 3)[np.asarray(nodes)]
+    """(k, 3) reactions at ``nodes`` (indices in the given order, or a mask): the total-energy gradient there.
+
+    ``gradient`` is (N, 3) or (3N,); the reaction is the support force on the shell.
+    """
+    g = np.asarray(gradient).reshape(-1, 3)
+    return g[node_indices(nodes, len(g), "reaction nodes", unique=False)]
 
 
 def reaction_moment(x: np.ndarray, gradient: np.ndarray, nodes, point) -> np.ndarray:
     """(3,) moment about ``point`` of the reactions at ``nodes``: ``sum (x_i - c) x R_i``."""
-    nodes = np.asarray(nodes)
-    arm = np.asarray(x).reshape(-1, 3)[nodes] - np.asarray(point, dtype=np.float64)
+    x = np.asarray(x).reshape(-1, 3)
+    nodes = node_indices(nodes, len(x), "reaction nodes")
+    arm = x[nodes] - np.asarray(point, dtype=np.float64)
     return np.cross(arm, reaction_forces(gradient, nodes)).sum(axis=0)
 
 
@@ -253,9 +326,10 @@ def band_nodes(mesh: ShellMesh, boundary, width: float | None = None) -> np.ndar
     Parameters
     ----------
     mesh : ShellMesh
-    boundary : callable or boolean mask
-        Selects boundary vertices: ``boundary(X) -> bool mask`` over all
-        vertices (only boundary vertices are considered), or an (N,) mask.
+    boundary : callable, boolean mask or vertex indices
+        Selects boundary vertices: ``boundary(X)`` returning a node set over
+        all vertices (only boundary vertices are considered), or a node set
+        itself: an (N,) mask or indices (see ``node_indices``).
         The boundary curve is made of the boundary edges with both ends selected.
     width : float, optional
         Band width measured from that curve; default ``2 * mean edge length``
@@ -268,9 +342,8 @@ def band_nodes(mesh: ShellMesh, boundary, width: float | None = None) -> np.ndar
     from scipy.spatial import cKDTree
 
     X = mesh.X
-    mask = np.asarray(boundary(X) if callable(boundary) else boundary, dtype=bool)
-    if mask.shape != (mesh.n_vertices,):
-        raise ConstraintError(f"boundary mask must have shape ({mesh.n_vertices},)")
+    mask = np.zeros(mesh.n_vertices, dtype=bool)
+    mask[node_indices(boundary(X) if callable(boundary) else boundary, mesh.n_vertices, "band_nodes boundary")] = True
     edges = mesh.boundary_edges
     edges = edges[mask[edges[:, 0]] & mask[edges[:, 1]]]
     if len(edges) == 0:

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import ConstraintError, MaterialError
+from .constraints import node_indices, node_vectors, vector3
+from .errors import MaterialError
 from .materials import Material
 from .mesh.shell_mesh import ShellMesh
 from .shell_kernel import shell_kernel
@@ -35,16 +36,6 @@ def _check_positions(x, n_vertices: int) -> np.ndarray:
         bad = np.nonzero(~np.isfinite(x).all(axis=1))[0]
         raise ValueError(f"positions are not finite at vertices {bad[:10].tolist()}")
     return np.ascontiguousarray(x)
-
-
-def _check_nodes(nodes, n_vertices: int) -> np.ndarray:
-    nodes = np.unique(np.asarray(nodes, dtype=np.int64).ravel())
-    if nodes.size == 0:
-        raise ConstraintError("empty node set")
-    if nodes.min() < 0 or nodes.max() >= n_vertices:
-        bad = nodes[(nodes < 0) | (nodes >= n_vertices)]
-        raise ConstraintError(f"node indices {bad[:10].tolist()} do not exist (mesh has {n_vertices} vertices)")
-    return nodes
 
 
 class Form:
@@ -173,10 +164,17 @@ class ShellEnergy(Form):
 
     # ------------------------------------------------------------ parameters
     def _face_array(self, values, default, name, allow_zero=False):
+        """(F,) float copy of a scalar or per-face ``values`` (``default`` when None), checked by ``_check_face``."""
+        values = np.asarray(default if values is None else values, dtype=np.float64)
+        values = np.full(self.mesh.n_faces, values) if values.ndim == 0 else values.copy()
+        return self._check_face(values, name, allow_zero)
+
+    def _check_face(self, values, name, allow_zero):
+        """``values`` if it holds one finite, positive (or, ``allow_zero``, non-negative) value per face."""
         F = self.mesh.n_faces
-        if values is None:
-            return np.full(F, float(default))
-        values = np.broadcast_to(np.asarray(values, dtype=np.float64), (F,)).copy()
+        if np.shape(values) != (F,):
+            raise MaterialError(f"{name} must be a scalar or one value per face, shape ({F},); got shape "
+                                f"{np.shape(values)}")
         bad = ~np.isfinite(values) | ((values < 0) if allow_zero else (values <= 0))
         if bad.any():
             raise MaterialError(f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite; "
@@ -195,7 +193,9 @@ class ShellEnergy(Form):
         return np.ascontiguousarray(b)
 
     def update_weights(self):
-        """Recompute the face weights after changing ``thickness`` or ``density`` in place."""
+        """Recompute the face weights after changing ``thickness`` or ``density`` in place (checked again)."""
+        self._check_face(self.thickness, "thickness", allow_zero=False)
+        self._check_face(self.density, "density", allow_zero=True)
         t = self.thickness
         self._k_stretch = self.face_area * t * self.density
         self._k_bend = self.face_area * t**3 / 12.0 * self.density
@@ -330,27 +330,25 @@ class NodalLoad(Form):
     Parameters
     ----------
     mesh : ShellMesh
-    nodes : array of int
-        Loaded vertices.
+    nodes : array of int or boolean mask
+        Loaded vertices (``constraints.node_indices``; a node listed twice is loaded twice).
     force : (3,) or (k, 3)
-        Force per node (same for all, or one row per node).
+        Force per node (same for all, or one row per given node).
     """
 
     def __init__(self, mesh: ShellMesh, nodes, force):
         self.n_vertices = mesh.n_vertices
-        nodes = np.asarray(nodes, dtype=np.int64).ravel()
-        _check_nodes(nodes, self.n_vertices)
-        force = np.broadcast_to(np.asarray(force, dtype=np.float64), (len(nodes), 3))
-        if not np.all(np.isfinite(force)):
-            raise ValueError("load is not finite")
+        nodes = node_indices(nodes, self.n_vertices, "NodalLoad nodes", unique=False)
+        force = node_vectors(force, len(nodes), "NodalLoad force")
         self.forces = np.zeros((self.n_vertices, 3))
         np.add.at(self.forces, nodes, force)
         self._origin = mesh.X  # the potential is measured from the reference (keeps round-off small)
 
     @classmethod
     def total(cls, mesh: ShellMesh, nodes, total_force, weights: str = "uniform") -> "NodalLoad":
-        """Spread ``total_force`` (3,) over ``nodes``: evenly, or by lumped vertex area (``"area"``)."""
-        nodes = _check_nodes(nodes, mesh.n_vertices)
+        """Spread ``total_force`` (3,) over ``nodes`` (indices or mask, each node once): evenly, or by lumped vertex area (``"area"``)."""
+        nodes = node_indices(nodes, mesh.n_vertices, "NodalLoad.total nodes")
+        total_force = vector3(total_force, "NodalLoad.total total_force")
         if weights == "uniform":
             w = np.ones(len(nodes))
         elif weights == "area":
@@ -360,7 +358,7 @@ class NodalLoad(Form):
         else:
             raise ValueError(f"weights must be 'uniform' or 'area'; got {weights!r}")
         w = w / w.sum()
-        return cls(mesh, nodes, w[:, None] * np.asarray(total_force, dtype=np.float64)[None, :])
+        return cls(mesh, nodes, w[:, None] * total_force[None, :])
 
     @classmethod
     def couple(cls, mesh: ShellMesh, row_a, row_b, moment) -> "NodalLoad":
@@ -372,9 +370,9 @@ class NodalLoad(Form):
         net force is zero; the moment is exactly ``M`` when ``M`` is
         perpendicular to ``d``.
         """
-        row_a = _check_nodes(row_a, mesh.n_vertices)
-        row_b = _check_nodes(row_b, mesh.n_vertices)
-        M = np.asarray(moment, dtype=np.float64)
+        row_a = node_indices(row_a, mesh.n_vertices, "NodalLoad.couple row_a")
+        row_b = node_indices(row_b, mesh.n_vertices, "NodalLoad.couple row_b")
+        M = vector3(moment, "NodalLoad.couple moment")
         d = mesh.X[row_a].mean(axis=0) - mesh.X[row_b].mean(axis=0)
         dd = d @ d
         if dd == 0:
@@ -398,17 +396,24 @@ class NodalLoad(Form):
 class Springs(Form):
     """Zero-length springs ``1/2 k |x_i - X_i|^2`` tying ``nodes`` to anchors (spec eq. 3.7).
 
-    ``k`` is a stiffness (force per length), scalar or one per node; anchors
-    default to the reference positions.
+    ``nodes`` are indices or a mask (``constraints.node_indices``); ``k`` is a
+    stiffness (force per length), scalar or one per given node; ``anchors``,
+    (3,) or one row per given node, default to the reference positions.
     """
 
     def __init__(self, mesh: ShellMesh, nodes, k, anchors=None):
         self.n_vertices = mesh.n_vertices
-        self.nodes = _check_nodes(nodes, self.n_vertices)
-        self.k = np.broadcast_to(np.asarray(k, dtype=np.float64), (len(self.nodes),)).copy()
+        given = node_indices(nodes, self.n_vertices, "Springs nodes", unique=False)
+        self.nodes, first = np.unique(given, return_index=True)
+        k = np.asarray(k, dtype=np.float64)
+        if k.shape not in ((), (len(given),)):
+            raise ValueError(f"spring stiffness k must be a scalar or one per node, shape ({len(given)},); "
+                             f"got shape {k.shape}")
+        self.k = np.broadcast_to(k, (len(given),))[first].copy()
         if np.any(self.k < 0) or not np.all(np.isfinite(self.k)):
             raise ValueError("spring stiffness must be non-negative and finite")
-        self.anchors = mesh.X[self.nodes].copy() if anchors is None else np.asarray(anchors, float).reshape(-1, 3)
+        self.anchors = (mesh.X[self.nodes].copy() if anchors is None
+                        else node_vectors(anchors, len(given), "Springs anchors")[first])
         dofs = (3 * self.nodes[:, None] + np.arange(3)).ravel()
         diag = np.zeros(3 * self.n_vertices)
         diag[dofs] = np.repeat(self.k, 3)

@@ -50,8 +50,13 @@ class Material:
     def __post_init__(self):
         for name in ("E", "nu", "thickness"):
             value = getattr(self, name)
-            if not np.isfinite(value):
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise MaterialError(f"{name} must be a real number; got {value!r}") from None
+            if not np.isfinite(number):
                 raise MaterialError(f"{name} must be finite; got {value}")
+            object.__setattr__(self, name, number)  # frozen dataclass: store the checked float
         if self.E <= 0:
             raise MaterialError(f"Young's modulus E must be positive; got {self.E}")
         if not -1.0 < self.nu < 0.5:

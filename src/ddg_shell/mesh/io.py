@@ -2,10 +2,13 @@
 
 * `read_mesh` accepts any meshio-readable file whose surface cells are linear
   triangles; point and line cells (e.g. gmsh boundary entities) are ignored.
-  A point field ``"chart"`` of shape (N, 2) (or (N, 3) with a zero last
+  Every failure is a `MeshError` naming the file: unreadable or garbage
+  content (meshio's own errors, including the ``SystemExit`` it raises on
+  some formats), and truncation (`read_meshio`).  A point field ``"chart"`` of shape (N, 2) (or (N, 3) with a zero last
   column, as gmsh files store vectors) is read back as ``ShellMesh.chart``.
 * `write_mesh` writes the reference mesh, with its chart as point field
-  ``"chart"`` (not for ``.msh``); the format follows the file extension.
+  ``"chart"`` (not for ``.msh``); the format follows the file extension;
+  ``.obj`` files get a first comment line with their vertex and face counts.
 * `write_vtu` writes a deformed configuration for ParaView with a
   ``"displacement"`` point field.
 """
@@ -20,7 +23,7 @@ import numpy as np
 from ..errors import MeshError
 from .shell_mesh import ShellMesh
 
-__all__ = ["read_mesh", "write_mesh", "write_vtu"]
+__all__ = ["read_mesh", "read_meshio", "write_mesh", "write_vtu"]
 
 _IGNORED_PREFIXES = ("vertex", "line")  # 0D and 1D cells: boundary/geometry markers
 
@@ -34,13 +37,12 @@ def read_mesh(path) -> ShellMesh:
     Raises
     ------
     MeshError
-        If the file has no triangle cells, or has other surface/volume cells
-        (quads, quadratic triangles, polygons, tetrahedra, ...), or the
-        triangles do not form a valid oriented shell mesh.
+        If the file cannot be read or looks truncated (`read_meshio`), has no
+        triangle cells, or has other surface/volume cells (quads, quadratic
+        triangles, polygons, tetrahedra, ...), or the triangles do not form a
+        valid oriented shell mesh; the message starts with the file name.
     """
-    import meshio
-
-    m = meshio.read(path)
+    m = read_meshio(path)
     types = [block.type for block in m.cells]
     other = sorted({t for t in types if t != "triangle" and not t.startswith(_IGNORED_PREFIXES)})
     if "triangle" not in types or other:
@@ -58,7 +60,132 @@ def read_mesh(path) -> ShellMesh:
         renumber[used] = np.arange(len(used))
         X, faces = X[used], renumber[faces]
         chart = None if chart is None else chart[used]
-    return ShellMesh(X, faces, chart=chart)
+    try:
+        return ShellMesh(X, faces, chart=chart)
+    except MeshError as err:
+        raise MeshError(f"{path}: {err}") from None
+
+
+def read_meshio(path):
+    """``meshio.read(path)`` with every failure turned into a `MeshError` that names the file.
+
+    meshio reports some unreadable files by printing a message and raising
+    ``SystemExit`` (garbage .vtu/.vtk/.stl/.ply), others by NumPy or decoding
+    errors; both become ``MeshError("<path>: cannot read ...: <reason>")``.
+    meshio's printed messages are captured while it reads (``sys.stdout`` and
+    ``sys.stderr`` are redirected, so do not read meshes from two threads at
+    once); on success they are re-issued as warnings.
+
+    Truncation is an error too.  Formats with declared counts (binary STL,
+    .vtk, .vtu, .ply, .off, gmsh ``$Nodes``) fail in meshio; on top of that a
+    gmsh section not closed by its ``$End`` marker, an ASCII STL without its
+    final ``endsolid`` line, triangles referring to missing vertices, and, for
+    Wavefront .obj (no counts in the format), a file that does not end with a
+    line break or whose vertices are not all used by a face are refused.
+    Files written by `write_mesh` as .obj carry their counts in a comment,
+    which is checked.
+    """
+    import contextlib
+    import io
+
+    import meshio
+
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: no such file")
+    problem = _header_problem(path)
+    if problem:
+        raise MeshError(f"{path}: not a mesh file, or truncated: {problem}")
+    said = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said), \
+                warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            m = meshio.read(path)
+    except (Exception, SystemExit) as err:  # not KeyboardInterrupt
+        lines = [line.strip() for line in said.getvalue().splitlines() if line.strip()]
+        reason = "; ".join(lines + ([f"{type(err).__name__}: {err}"] if not isinstance(err, SystemExit) else []))
+        raise MeshError(f"{path}: cannot read it as a mesh ({reason or type(err).__name__})") from None
+    messages = [line.strip() for line in said.getvalue().splitlines() if line.strip()]
+    problem = _truncation(path, m, messages)
+    if problem:
+        raise MeshError(f"{path}: the file looks truncated or corrupt: {problem}")
+    # meshio's printed warnings, and its Python warnings except NumPy's floating-point noise (its STL
+    # reader multiplies header bytes of ASCII files); the points' finiteness is checked by ShellMesh
+    messages += [str(w.message) for w in caught if not issubclass(w.category, RuntimeWarning)]
+    for message in messages:
+        warnings.warn(f"{path}: meshio: {message}", stacklevel=2)
+    return m
+
+
+def _header_problem(path: Path) -> str | None:
+    """What is missing from a .ply / .off header (meshio's readers would loop forever), or None."""
+    suffix, head = path.suffix.lower(), _head(path, 65536)
+    if suffix == ".ply" and b"end_header" not in head:
+        return "its PLY header has no 'end_header' line"
+    if suffix == ".off" and not any(line.strip() and not line.strip().startswith(b"#")
+                                    for line in head.splitlines()[1:]):
+        return "no vertex and face counts after 'OFF'"
+    return None
+
+
+_OBJ_COUNTS = "# ddg_shell: {} vertices, {} faces"
+
+
+def _truncation(path: Path, m, messages) -> str | None:
+    """Why a file meshio read looks cut short (see `read_meshio`), or None."""
+    unclosed = [msg for msg in messages if "not closed" in msg]
+    if unclosed:
+        return unclosed[0]
+    n_points = len(m.points)
+    for block in m.cells:
+        if block.data.size and (block.data.min() < 0 or block.data.max() >= n_points):
+            return f"{block.type} cells refer to vertices outside 0..{n_points - 1} (the vertices read)"
+    suffix = path.suffix.lower()
+    if suffix == ".stl":
+        head = _head(path, 84)
+        binary = len(head) == 84 and path.stat().st_size == 84 + 50 * int.from_bytes(head[80:84], "little")
+        if not binary and not _last_line(path).startswith(b"endsolid"):
+            return "an ASCII STL file must end with an 'endsolid' line"
+    if suffix == ".obj":
+        return _obj_truncation(path, m)
+    return None
+
+
+def _head(path: Path, n: int) -> bytes:
+    """The first ``n`` bytes of a file."""
+    with open(path, "rb") as f:
+        return f.read(n)
+
+
+def _last_line(path: Path, tail: int = 4096) -> bytes:
+    """The last non-blank line of a file (from its last ``tail`` bytes)."""
+    with open(path, "rb") as f:
+        f.seek(max(0, path.stat().st_size - tail))
+        lines = f.read().strip().splitlines()
+    return lines[-1].strip() if lines else b""
+
+
+def _obj_truncation(path: Path, m) -> str | None:
+    with open(path, "rb") as f:
+        data = f.read()
+    if data and not data.endswith(b"\n"):
+        return "a Wavefront .obj must end with a line break (the last line may be cut; add one if it is whole)"
+    n_faces = sum(len(block.data) for block in m.cells if block.type == "triangle")
+    for line in data.splitlines()[:3]:
+        if line.startswith(b"# ddg_shell:"):
+            expected = line.decode(errors="replace").strip()
+            if expected != _OBJ_COUNTS.format(len(m.points), n_faces):
+                return f"{expected!r} but {len(m.points)} vertices and {n_faces} faces were read"
+            return None
+    used = np.zeros(len(m.points), dtype=bool)
+    for block in m.cells:
+        used[block.data.ravel()] = True
+    if n_faces and not used.all():
+        return (f"{int((~used).sum())} of {len(m.points)} vertices belong to no face (an .obj has no declared "
+                "counts: faces cut off at the end leave their vertices unused; remove unused vertices if the file is "
+                "whole)")
+    return None
 
 
 def _chart_from(data, n, path):
@@ -92,6 +219,9 @@ def write_mesh(path, mesh: ShellMesh) -> None:
         tags = np.ones(mesh.n_faces, dtype=np.int32)
         cell_data = {"gmsh:physical": [tags], "gmsh:geometrical": [tags]}
     meshio.Mesh(mesh.X, [("triangle", mesh.faces)], point_data=point_data, cell_data=cell_data).write(path)
+    if Path(path).suffix.lower() == ".obj":  # no counts in the format: record them for read_meshio's check
+        text = Path(path).read_text()
+        Path(path).write_text(_OBJ_COUNTS.format(mesh.n_vertices, mesh.n_faces) + "\n" + text)
 
 
 def write_vtu(path, mesh: ShellMesh, x=None, point_data=None, cell_data=None) -> None:

@@ -17,12 +17,12 @@ def render_vtu(path, png=None, field: str | None = None, view: tuple[float, floa
     default is the first cell field, else the displacement magnitude.  The
     surface is drawn at its stored (deformed) positions.
     """
-    import meshio
+    from ..mesh.io import read_meshio
 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
-    m = meshio.read(path)
+    m = read_meshio(path)  # MeshError naming the file if unreadable or truncated
     tris = [block.data for block in m.cells if block.type == "triangle"]
     if not tris:
         raise ValueError(f"{path}: no triangle cells to draw")

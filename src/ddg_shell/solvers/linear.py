@@ -31,6 +31,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..errors import optional_import
+
 
 class LinearSolver:
     """Interface: ``solve(K, rhs) -> (x, info)``."""
@@ -96,8 +98,7 @@ class PardisoSolver(LinearSolver):
     name = "pardiso"
 
     def __init__(self):
-        import pypardiso
-
+        pypardiso = optional_import("pypardiso", "fast", "the PARDISO linear solver (linear_solver=\"pardiso\")")
         self._solver = pypardiso.PyPardisoSolver(mtype=-2)
         self._solver.set_statistical_info_off()
         self._pattern = None  # (indptr, indices) of the analysed upper triangle
@@ -154,8 +155,7 @@ class AMGCGSolver(LinearSolver):
         self.maxiter = maxiter
 
     def solve(self, K, rhs):
-        import pyamg
-
+        pyamg = optional_import("pyamg", "amg", "the AMG-CG linear solver (linear_solver=\"amg\")")
         K = sp.csr_matrix(K)
         n = K.shape[0]
         # near-null space: the three translations in vertex-major layout (when n is a multiple of 3)

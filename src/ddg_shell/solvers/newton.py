@@ -179,6 +179,10 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     lin = get_linear_solver(linear_solver)
     x0 = cmap.x0()
     x_start = reference_positions(forms) if x_init is None else np.asarray(x_init, dtype=np.float64)
+    shape_ok = x_start.shape in ((n, 3), (3 * n,))
+    if not (shape_ok and np.all(np.isfinite(x_start))):
+        raise ValueError(f"x_init must be finite positions of shape ({n}, 3) (one row per vertex); got "
+                         + (f"shape {x_start.shape}" if not shape_ok else "non-finite entries"))
     q = cmap.reduce_positions(x_start, x0)
     x = cmap.positions(q, x0)
     timings = dict(assembly=0.0, reduce=0.0, linear=0.0, line_search=0.0)

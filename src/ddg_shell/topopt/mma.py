@@ -76,6 +76,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checkpoint import CheckpointError, atomic_write_text, fingerprint, resume_from, save_checkpoint
+from ..errors import optional_import
 from .problem import Evaluation, StateError, TwoStateProblem
 
 
@@ -169,7 +170,7 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     xi_init : initial design (default uniform at V_f); a resumed record takes precedence.
     resume : "check" (resume a state of this problem, refuse another's) or "discard" (start afresh).
     """
-    import nlopt  # optional dependency (extra [topopt])
+    nlopt = optional_import("nlopt", "topopt", "the MMA optimizer (topopt.mma)")
 
     design = problem.design
     out = None if out_dir is None else Path(out_dir)

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..checkpoint import (atomic_write_text, check_fingerprint, discard_requested, fingerprint, load_checkpoint,
                           load_npz, read_json, resume_from, save_checkpoint, save_npz)
+from ..errors import optional_import
 from .design import DesignField
 from .mma import MMASettings, optimize
 from .problem import StateError, TwoStateProblem
@@ -197,7 +198,8 @@ def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, pro
     cell found inactive afterwards keeps its result but is reported inactive)
     instead of after them.
     """
-    from dask.distributed import Client, LocalCluster  # optional dependency (extra [topopt])
+    distributed = optional_import("dask.distributed", "topopt", "the parallel topology sweep (run_sweep)")
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
 
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
