@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constraints import node_indices
 from ..forms import ShellEnergy
 from .geometry import sym2
 
@@ -85,8 +86,9 @@ def mean_normal(mesh, x) -> np.ndarray:
 
 
 def plane_normal(x, nodes) -> np.ndarray:
-    """Unit normal of the least-squares plane through ``x[nodes]`` (sign: positive z component)."""
-    p = np.asarray(x)[np.asarray(nodes)]
+    """Unit normal of the least-squares plane through ``x[nodes]`` (indices or mask; sign: positive z component)."""
+    x = np.asarray(x).reshape(-1, 3)
+    p = x[node_indices(nodes, len(x), "plane_normal nodes")]
     _, _, vt = np.linalg.svd(p - p.mean(axis=0))
     n = vt[-1]
     return n if n[2] >= 0 else -n
