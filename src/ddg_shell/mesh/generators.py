@@ -207,6 +207,7 @@ def _mesh_rectangle_chart(box, h, structured, points=None, periodic_u=False, ref
     if structured not in (False, True, "alternate"):
         raise ValueError(f"structured must be False, True or 'alternate'; got {structured!r}")
     size = _refined_size(h, points, refine, structured)
+    _check_face_count((u1 - u0) * (v1 - v0), h)
     du = dv = h
     if structured:
         nu = _grid_count(u1 - u0, h, (points[:, 0] - u0) / (u1 - u0))
@@ -308,6 +309,7 @@ def _mesh_disc_chart(radius, h, structured, shrink=None):
     Returns uv (N, 2) and counter-clockwise tris (F, 3); vertex 0 is the centre
     when structured.
     """
+    _check_face_count(math.pi * radius**2, h)
     if structured:
         n = max(1, math.ceil(radius / h - 1e-9))
         k = np.arange(1, n + 1)
@@ -378,6 +380,18 @@ def _check_h(h, limit, what):
     _check_positive(h=h)
     if h > limit * (1 + 1e-12):
         raise ValueError(f"h = {h} is larger than the {what} ({limit:g}); choose h <= {limit:g}")
+
+
+#: most triangles a generator makes (1M-face meshes use ~3 GiB for the Hessian; see README Performance)
+MAX_FACES = 2_000_000
+
+
+def _check_face_count(area, h):
+    """Refuse, before meshing, a chart of ``area`` whose equilateral faces of edge ``h`` would exceed MAX_FACES."""
+    estimate = area / (math.sqrt(3.0) / 4.0 * h * h)
+    if estimate > MAX_FACES:
+        raise MeshError(f"h = {h:g} would make about {estimate:.2g} triangles (more than MAX_FACES = "
+                        f"{MAX_FACES:.0e}); choose h >= {math.sqrt(area / (math.sqrt(3.0) / 4.0 * MAX_FACES)):.3g}")
 
 
 def _check_angle(name, value, upper, upper_text):
