@@ -122,16 +122,6 @@ def test_interpolation_keeps_end_states_and_clips_the_bias():
     np.testing.assert_allclose(biased[3, :, 0], [1.0, 1.0, 1.0, 0.75])  # 0.75 + bias, clipped at 1
 
 
-def test_bottom_spectrum_finds_a_strongly_negative_eigenvalue_in_a_large_matrix():
-    n = 1600  # above the dense limit: shift-invert Lanczos below the spectrum
-    d = np.random.default_rng(1).permutation(np.r_[-5.0, np.linspace(1e-3, 1e-2, 10), np.linspace(1.0, 50.0, n - 11)])
-    K = sp.diags([d, np.full(n - 1, 1e-4), np.full(n - 1, 1e-4)], [0, 1, -1], format="csr")
-    exact = np.linalg.eigvalsh(K.toarray())
-    w, n_negative = paths.bottom_spectrum(K, 4)
-    assert n_negative == 1
-    np.testing.assert_allclose(w, exact[:4], rtol=1e-8, atol=1e-10)
-
-
 def test_checkpoint_resume_continues_the_same_band(mb, mb_states, tmp_path):
     qa, qc, _ = mb_states
     path = tmp_path / "band.npz"

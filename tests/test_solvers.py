@@ -170,8 +170,9 @@ def test_lowest_eigenvalues_include_strongly_negative_ones():
     spectrum = np.concatenate([[-5.0, -0.5], 1e-3 * np.arange(1, n - 1)])
     rotation, _ = np.linalg.qr(np.random.default_rng(3).standard_normal((n, n)))
     K = sp.csr_matrix(rotation @ np.diag(spectrum) @ rotation.T)
-    lowest = ds.solvers.lowest_eigenvalues(K, 3)
-    np.testing.assert_allclose(lowest, [-5.0, -0.5, 1e-3], rtol=1e-6)
+    s = ds.solvers.lowest_spectrum(K, 2, count=True)
+    np.testing.assert_allclose(s.eigenvalues, [-5.0, -0.5], rtol=1e-6)
+    assert s.n_negative == 2
 
 
 class _DoubleWell(ds.Form):
@@ -213,14 +214,113 @@ def test_shifted_lowest_eigenvalues_of_a_laplacian(offset, k):
 
 
 def test_shifted_lowest_eigenvalues_find_a_far_negative_one():
-    """One eigenvalue at -1, the rest from 1e-3 up: those nearest the tiny shift miss -1, the inertia says so,
-    and the estimated shift below the bottom finds it."""
+    """One eigenvalue at -1, the rest from 1e-3 up: those nearest the tiny shift miss -1, PARDISO's inertia says
+    so, and the shift is pushed below the spectrum until the count of eigenvalues found under it matches."""
     pytest.importorskip("pypardiso")
-    from ddg_shell.solvers.reduced import _pardiso_shift_invert
-
     n = 2000
     K = sp.diags(np.concatenate([[-1.0], np.linspace(1e-3, 1.0, n - 1)]), format="csr")
-    sigma = -1e-9 * float(np.abs(K.diagonal()).mean())
-    assert _pardiso_shift_invert(K, sigma, 2, 1e-8) is None  # not certified at the tiny shift
-    w = ds.solvers.lowest_eigenvalues(K, 2, shift=1e-9, tol=1e-8)
-    assert np.allclose(w, [-1.0, 1e-3], rtol=1e-8)
+    s = ds.solvers.lowest_spectrum(K, 2, shift=1e-9, tol=1e-8, count=True)
+    assert np.allclose(s.eigenvalues, [-1.0, 1e-3], rtol=1e-8)
+    assert s.n_negative == 1 and s.certificate == "PARDISO inertia"
+    assert s.shift < -1e-9 * np.abs(K.diagonal()).mean()  # moved down from the first shift
+
+
+def _block_matrix(n, blocks, seed=0):
+    """Symmetrically permuted block diagonal: the given 2x2 blocks, then a tridiagonal SPD rest (diag 1..50)."""
+    rest = n - 2 * len(blocks)
+    tri = sp.diags([np.full(rest - 1, 1e-2), np.linspace(1.0, 50.0, rest), np.full(rest - 1, 1e-2)], [-1, 0, 1])
+    K = sp.block_diag([sp.csr_matrix(np.array(b)) for b in blocks] + [tri]).tocsr()
+    p = np.random.default_rng(seed).permutation(n)
+    return K[p][:, p].tocsr()
+
+
+@pytest.fixture
+def no_pardiso(monkeypatch):
+    """The README's default install: pypardiso hidden from the spectrum routine."""
+    from ddg_shell.solvers import reduced
+
+    monkeypatch.setattr(reduced, "pardiso_available", lambda: False)
+    return reduced
+
+
+@pytest.mark.parametrize("ldl_limit, certificate", [(4000, "LDL^T inertia (scipy.linalg.ldl)"),
+                                                    (0, "Lanczos lower bound")])
+def test_lowest_spectrum_without_inertia_indefinite_and_singular(no_pardiso, monkeypatch, ldl_limit, certificate):
+    """An indefinite block [[1e-3, 1], [1, 1e-3]] (eigenvalues -0.999, 1.001) makes SuperLU pivot off the diagonal,
+    so it reports no inertia; [[1, 1], [1, 1]] adds an exact zero eigenvalue.  The fallback (dense LDL^T count, or
+    Lanczos above a Cholesky-certified shift) finds the spectrum's bottom and index 1 (the zero is not negative)."""
+    monkeypatch.setattr(no_pardiso, "LDL_LIMIT", ldl_limit)
+    n = 1700  # above the dense limit
+    K = _block_matrix(n, [[[1e-3, 1.0], [1.0, 1e-3]], [[1.0, 1.0], [1.0, 1.0]]])
+    assert "negative_pivots" not in ds.solvers.DirectSolver().solve(K, np.ones(n))[1]  # SuperLU: no inertia
+    exact = np.linalg.eigvalsh(K.toarray())[:4]
+    assert exact[0] == pytest.approx(-0.999) and abs(exact[1]) < 1e-12
+    s = ds.solvers.lowest_spectrum(K, 4, vectors=True, count=True)
+    np.testing.assert_allclose(s.eigenvalues, exact, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(K @ s.vectors - s.vectors * s.eigenvalues, axis=0), 0, atol=1e-9)
+    assert s.n_negative == 1 and s.certificate == certificate
+
+
+def test_lowest_spectrum_cholesky_certificate_when_superlu_pivots_a_definite_matrix(no_pardiso):
+    """SPD blocks [[1e-4, 0.05], [0.05, 100]] also make SuperLU's threshold pivoting leave the diagonal; the
+    unpivoted (Cholesky) factorization certifies that no eigenvalue lies below the shift."""
+    n = 1700
+    K = _block_matrix(n, [[[1e-4, 0.05], [0.05, 100.0]]] * 20)
+    assert "negative_pivots" not in ds.solvers.DirectSolver().solve(K, np.ones(n))[1]
+    s = ds.solvers.lowest_spectrum(K, 3, count=True)
+    np.testing.assert_allclose(s.eigenvalues, np.linalg.eigvalsh(K.toarray())[:3], rtol=1e-8)
+    assert s.n_negative == 0 and s.certificate == "SuperLU Cholesky lower bound"
+
+
+def _with_null_mode(n, seed=4):
+    """Symmetric K (n, n) with spectrum {-0.5, -1e-7 (the 'null' mode d), 1e-2, 2e-2, ...} and its vector d."""
+    rng = np.random.default_rng(seed)
+    spectrum = np.concatenate([[-0.5, -1e-7], 1e-2 * np.arange(1, n - 1)])
+    if n <= 200:
+        Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        return sp.csr_matrix(Q @ np.diag(spectrum) @ Q.T), Q[:, 1], spectrum
+    # sparse: block rotations of index pairs, so that K stays sparse and its eigenvectors are known
+    p = rng.permutation(n)
+    c, s_ = np.cos(0.3), np.sin(0.3)
+    rows, cols, vals = [], [], []
+    for i, j in zip(p[0::2], p[1::2]):  # one 2x2 rotation per pair, eigenvalues spectrum[i], spectrum[j]
+        G = np.array([[c, -s_], [s_, c]])
+        B = G @ np.diag([spectrum[i], spectrum[j]]) @ G.T
+        rows += [i, i, j, j]
+        cols += [i, j, i, j]
+        vals += [B[0, 0], B[0, 1], B[1, 0], B[1, 1]]
+    K = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    pos = int(np.nonzero(p == 1)[0][0])  # where index 1 (the null mode) sits in its pair
+    d = np.zeros(n)
+    i, j = p[pos - pos % 2], p[pos - pos % 2 + 1]
+    d[[i, j]] = (c, s_) if pos % 2 == 0 else (-s_, c)
+    return K, d, spectrum
+
+
+@pytest.mark.parametrize("n", [40, 1600])
+@pytest.mark.parametrize("pardiso", [True, False])
+def test_symmetry_reduced_index_deflates_a_null_mode(monkeypatch, n, pardiso):
+    """A known null vector perturbed to -1e-7 plus one truly negative mode: raw index 2, index 1 on the complement
+    of the null vector (dense, and sparse via the bordered shift-invert with Haynsworth's inertia count)."""
+    from ddg_shell.solvers import reduced
+
+    if pardiso:
+        pytest.importorskip("pypardiso")
+    else:
+        monkeypatch.setattr(reduced, "pardiso_available", lambda: False)
+    K, d, spectrum = _with_null_mode(n)
+    assert np.linalg.norm(K @ d + 1e-7 * d) < 1e-12
+    raw = ds.solvers.lowest_spectrum(K, 3, count=True)
+    np.testing.assert_allclose(raw.eigenvalues, spectrum[:3], atol=1e-12)
+    reduced_ = ds.solvers.lowest_spectrum(K, 3, count=True, vectors=True, deflate=3.0 * d)  # any scaling
+    np.testing.assert_allclose(reduced_.eigenvalues, spectrum[[0, 2, 3]], rtol=1e-9, atol=1e-12)
+    assert (raw.n_negative, reduced_.n_negative, reduced_.n_deflated) == (2, 1, 1)
+    np.testing.assert_allclose(d @ reduced_.vectors, 0.0, atol=1e-10)  # eigenvectors in the complement
+
+
+def test_lowest_spectrum_rejects_a_bad_deflation_basis():
+    K = sp.identity(10, format="csr")
+    with pytest.raises(ValueError, match="linearly dependent"):
+        ds.solvers.lowest_spectrum(K, 2, deflate=np.ones((10, 2)))
+    with pytest.raises(ValueError, match="n = 10 rows"):
+        ds.solvers.lowest_spectrum(K, 2, deflate=np.ones(9))

@@ -15,12 +15,10 @@ from .forces import arc_length, improved_tangents, neb_forces
 from .interpolation import interpolate, radial_bias
 from .neb import NEBResult, NudgedElasticBand
 from .optimizers import FIRE, MinimizeResult, QuickMin, estimate_max_curvature, make_optimizer, minimize
-from .saddle import (RefineResult, SaddleCertificate, bottom_spectrum, certify_saddle, negative_eigenvalue_count,
-                     refine_saddle)
+from .saddle import RefineResult, SaddleCertificate, certify_saddle, refine_saddle
 
 __all__ = [
     "NudgedElasticBand", "NEBResult", "FIRE", "QuickMin", "make_optimizer", "minimize", "MinimizeResult",
     "estimate_max_curvature", "interpolate", "radial_bias", "neb_forces", "improved_tangents", "arc_length",
-    "certify_saddle", "SaddleCertificate", "refine_saddle", "RefineResult", "bottom_spectrum",
-    "negative_eigenvalue_count",
+    "certify_saddle", "SaddleCertificate", "refine_saddle", "RefineResult",
 ]

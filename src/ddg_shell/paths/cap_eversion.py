@@ -39,9 +39,8 @@ from ..forms import ShellEnergy
 from ..materials import Material
 from ..mesh import spherical_cap
 from ..mesh.shell_mesh import ShellMesh
-from ..solvers import ReducedProblem, solve
+from ..solvers import ReducedProblem, lowest_spectrum, solve
 from .interpolation import interpolate, radial_bias
-from .saddle import bottom_spectrum
 
 RIMS = ("pinned", "clamped")
 
@@ -146,6 +145,32 @@ class CapEversion:
         dev2 = ut**2 + (ur - _ring_fit(bins, rho, w, ur)) ** 2 + (u[:, 2] - _ring_fit(bins, rho, w, u[:, 2])) ** 2
         return float(np.sqrt(np.sum(w * dev2) / np.sum(w * np.einsum("ij,ij->i", u, u))))
 
+    def rotation_mode(self, x) -> np.ndarray:
+        """(n,) reduced field of the infinitesimal rotation of the deformation ``x`` (N, 3) about the cap axis (z).
+
+        The energy of an axisymmetric cap is invariant under ``x(X) -> R x(R^T X)``
+        (rotate the deformed shape and relabel the material points); its
+        generator, ``xi = e_z x x - d_phi x`` with ``d_phi x = (grad_X x)(e_z x X)``,
+        vanishes on the fixed rim, so it is an admissible, zero-energy
+        direction.  ``d_phi x`` per vertex: the derivative of the piecewise
+        linear interpolant of x along ``e_z x X`` (projected into each face),
+        averaged over the vertex's faces with area weights.  Zero for an
+        axisymmetric state (up to the mesh's discretization); the near-zero
+        Hessian mode of a fold saddle (``certify_saddle(..., deflate=...)``).
+        """
+        X, F, x = self.mesh.X, self.mesh.faces, np.asarray(x, dtype=np.float64)
+        E = X[F[:, 1:]] - X[F[:, :1]]  # (F, 2, 3) reference edges from the first vertex
+        e = x[F[:, 1:]] - x[F[:, :1]]
+        metric_inv = np.linalg.inv(np.einsum("fai,fbi->fab", E, E))
+        W = np.cross([0.0, 0.0, 1.0], X[F])  # (F, 3, 3) azimuthal direction at each corner
+        coeff = np.einsum("fab,fbi,fci->fca", metric_inv, E, W)  # (F, 3 corners, 2): W in the edge basis
+        areas = self.mesh.face_areas()
+        d_phi = np.zeros_like(x)
+        np.add.at(d_phi, F.ravel(), (areas[:, None, None] * np.einsum("fca,fai->fci", coeff, e)).reshape(-1, 3))
+        d_phi /= self._vertex_areas()[:, None] * 3.0
+        xi = np.cross([0.0, 0.0, 1.0], x) - d_phi
+        return np.asarray(self.problem.cmap.PT @ xi.ravel()).ravel()
+
     def _vertex_areas(self) -> np.ndarray:
         areas = np.zeros(self.mesh.n_vertices)
         np.add.at(areas, self.mesh.faces.ravel(), np.repeat(self.mesh.face_areas() / 3.0, 3))
@@ -181,9 +206,9 @@ def rim_nodes(mesh: ShellMesh, rim: str) -> np.ndarray:
 
 
 def _end_state(problem, result, n_eigs=4) -> EndState:
-    w, n_negative = bottom_spectrum(problem.hessian(problem.unknowns(result.x)), n_eigs)
-    return EndState(result.x, float(result.energy), bool(result.converged), int(result.iterations), w,
-                    int(n_negative))
+    spectrum = lowest_spectrum(problem.hessian(problem.unknowns(result.x)), n_eigs, count=True)
+    return EndState(result.x, float(result.energy), bool(result.converged), int(result.iterations),
+                    spectrum.eigenvalues, int(spectrum.n_negative))
 
 
 def cap_eversion(R: float = 10.0, theta: float = np.radians(60.0), t: float = 1.0, h: float = 1.0,

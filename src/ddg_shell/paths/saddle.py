@@ -1,13 +1,11 @@
 """Saddle certification and refinement at a climbing image.
 
-* ``bottom_spectrum(K, k)``: the k algebraically smallest eigenvalues of a
-  sparse symmetric matrix and its number of negative eigenvalues (inertia of
-  an LDL^T factorization, Sylvester's law).  Shift-invert Lanczos about
-  ``-s``, with ``s > 0`` grown until ``K + s I`` has no negative pivot, so
-  every eigenvalue lies above the shift and the k nearest to it are the k
-  lowest, however negative the lowest one is.
 * ``certify_saddle(problem, q)``: ``|grad E|``, lowest Hessian eigenvalues
-  and the Morse index; index 1 means a first-order saddle.
+  and the Morse index (``solvers.lowest_spectrum``: certified by an inertia,
+  a dense LDL^T or a Cholesky-certified lower bound, as the certificate
+  says); index 1 means a first-order saddle.  Optionally also the index
+  modulo a symmetry (the Hessian on the complement of the symmetry's zero
+  modes, ``deflate``) and within an invariant subspace (``basis``).
 * ``refine_saddle(problem, q)``: Levenberg-Marquardt on ``|grad E|^2`` with
   the unshifted Hessian; it becomes Newton on ``grad E = 0`` near the
   stationary point the climbing image approximates, and converges there
@@ -20,50 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from ..solvers.linear import get_linear_solver, pardiso_available
-
-DENSE_LIMIT = 1500  # dense eigh below this size
-
-
-def negative_eigenvalue_count(K: sp.spmatrix, linear_solver=None) -> int | None:
-    """Number of negative eigenvalues of symmetric K from a factorization's inertia (None if unknown).
-
-    Default solver: PARDISO (Bunch-Kaufman LDL^T, always reports its inertia)
-    when installed, else SuperLU (reports it only without off-diagonal pivots).
-    """
-    if linear_solver is None:
-        linear_solver = "pardiso" if pardiso_available() else "superlu"
-    _, info = get_linear_solver(linear_solver).solve(sp.csr_matrix(K), np.ones(K.shape[0]))
-    return info.get("negative_pivots")
-
-
-def bottom_spectrum(K: sp.spmatrix, k: int = 6, linear_solver=None):
-    """``(eigenvalues, n_negative)``: the k lowest eigenvalues of symmetric K (ascending) and its inertia count.
-
-    ``n_negative`` is the factorization's negative-pivot count (or, for a
-    dense solve, the count of negative eigenvalues).
-    """
-    K = sp.csr_matrix(K)
-    n = K.shape[0]
-    k = min(k, n)
-    if n <= DENSE_LIMIT:
-        w = np.linalg.eigvalsh(K.toarray())
-        return w[:k], int(np.count_nonzero(w < 0))
-    n_negative = negative_eigenvalue_count(K, linear_solver)
-    if n_negative is None:  # this factorization does not report its inertia: plain Lanczos
-        w = np.sort(spla.eigsh(K, k=k, which="SA", return_eigenvectors=False))
-        return w, int(np.count_nonzero(w < 0))
-    eye = sp.identity(n, format="csr")
-    scale = float(np.abs(K.diagonal()).mean()) or 1.0
-    shift = 1e-6 * scale
-    while (count := negative_eigenvalue_count(K + shift * eye, linear_solver)) != 0:
-        shift *= 4.0
-        if count is None or shift > 1e3 * scale:
-            raise RuntimeError("could not find a shift below the spectrum")
-    w = spla.eigsh(K, k=k, sigma=-shift, which="LM", return_eigenvectors=False)
-    return np.sort(w), n_negative
+from ..solvers.linear import get_linear_solver
+from ..solvers.reduced import lowest_spectrum
 
 
 @dataclass
@@ -74,8 +31,12 @@ class SaddleCertificate:
     ----------
     gradient_norm : |grad E| (force units).
     eigenvalues : lowest Hessian eigenvalues, ascending (force / length).
-    n_negative : number of negative Hessian eigenvalues.
+    n_negative : number of negative Hessian eigenvalues (the raw index).
     energy : E at the point.
+    certificate : the method that certified ``n_negative`` (``solvers.Spectrum.certificate``).
+    reduced_eigenvalues, reduced_n_negative : the same for the Hessian on the
+        complement of the deflated symmetry modes (the index modulo the
+        symmetry), when ``deflate`` was given.
     subspace_eigenvalues, subspace_n_negative : the same for the Hessian
         restricted to a subspace (``B^T H B``, e.g. symmetric fields), when one was given.
     """
@@ -84,6 +45,9 @@ class SaddleCertificate:
     eigenvalues: np.ndarray
     n_negative: int
     energy: float
+    certificate: str = ""
+    reduced_eigenvalues: np.ndarray | None = None
+    reduced_n_negative: int | None = None
     subspace_eigenvalues: np.ndarray | None = None
     subspace_n_negative: int | None = None
 
@@ -95,28 +59,36 @@ class SaddleCertificate:
     def describe(self) -> str:
         kind = "index-1 saddle" if self.index1 else f"index {self.n_negative} (NOT an index-1 saddle)"
         eigs = ", ".join(f"{w:.3e}" for w in self.eigenvalues[:4])
-        text = f"{kind}: |grad E| = {self.gradient_norm:.2e}, lowest eigenvalues [{eigs}]"
+        text = f"{kind}: |grad E| = {self.gradient_norm:.2e}, lowest eigenvalues [{eigs}] ({self.certificate})"
+        if self.reduced_n_negative is not None:
+            text += f"; index {self.reduced_n_negative} modulo the symmetry"
         if self.subspace_n_negative is not None:
             text += f"; index {self.subspace_n_negative} within the subspace"
         return text
 
 
-def certify_saddle(problem, q, n_eigs: int = 6, basis: sp.spmatrix | None = None,
+def certify_saddle(problem, q, n_eigs: int = 6, basis: sp.spmatrix | None = None, deflate=None,
                    linear_solver=None) -> SaddleCertificate:
     """Gradient norm, lowest eigenvalues and Morse index of ``problem.hessian(q)``.
 
-    ``basis`` (n, m), optional, orthonormal columns spanning a subspace
-    (e.g. ``cap_eversion.cyclic_basis``): the index of ``B^T H B`` is also
-    reported (dense when m <= 1500).
+    ``deflate`` (n,) or (n, m), optional: zero modes of a symmetry (e.g.
+    ``CapEversion.rotation_mode``); the index of the Hessian on their
+    orthogonal complement is also reported.  ``basis`` (n, m), optional,
+    orthonormal columns spanning a subspace (e.g. ``cap_eversion.cyclic_basis``):
+    the index of ``B^T H B`` is also reported.
     """
     q = np.asarray(q, dtype=np.float64)
     H = sp.csr_matrix(problem.hessian(q))
-    w, n_negative = bottom_spectrum(H, n_eigs, linear_solver)
-    cert = SaddleCertificate(float(np.linalg.norm(problem.gradient(q))), w, int(n_negative),
-                             float(problem.energy(q)))
+    raw = lowest_spectrum(H, n_eigs, count=True, linear_solver=linear_solver)
+    cert = SaddleCertificate(float(np.linalg.norm(problem.gradient(q))), raw.eigenvalues, int(raw.n_negative),
+                             float(problem.energy(q)), raw.certificate)
+    if deflate is not None:
+        reduced = lowest_spectrum(H, n_eigs, count=True, deflate=deflate, linear_solver=linear_solver)
+        cert.reduced_eigenvalues, cert.reduced_n_negative = reduced.eigenvalues, int(reduced.n_negative)
     if basis is not None:
         B = sp.csr_matrix(basis)
-        cert.subspace_eigenvalues, cert.subspace_n_negative = bottom_spectrum(B.T @ H @ B, n_eigs, linear_solver)
+        sub = lowest_spectrum(B.T @ H @ B, n_eigs, count=True, linear_solver=linear_solver)
+        cert.subspace_eigenvalues, cert.subspace_n_negative = sub.eigenvalues, int(sub.n_negative)
     return cert
 
 
