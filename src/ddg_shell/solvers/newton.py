@@ -34,8 +34,13 @@ with a force scale and a floor that cannot grow with the error:
   makes that 10^3-10^4 times the load.
 * ``floor = floor_factor * |K_ref dx|`` is the residual's round-off floor: the
   reduced Hessian at the reference times a random step of size eps
-  ``max |X_ref|`` (positions are only known that well).  Stiff thin shells
-  cannot get below it in double precision; it is fixed per problem.
+  ``max |X_ref|`` (positions are only known that well; measured, Newton's
+  iterates settle at 0.1-1 times it).  Stiff thin shells cannot get below it
+  in double precision; it is fixed per problem.  Where only the floor is met,
+  the Newton decrement ``-dq . r`` must also be at the energy's round-off
+  (``decrement_rtol``): the floor is set by the stiff directions, the
+  decrement weighs a residual by the inverse stiffness and so sees one left
+  in the soft directions.
 
 Any other stop is ``converged=False`` with a reason: the iteration cap; a
 line search that cannot decrease the energy; stagnation (see below) above
@@ -140,7 +145,7 @@ def reference_positions(forms) -> np.ndarray:
 
 def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: float = 0.0,
           force_scale: float | None = None, max_iter: int = 50, linear_solver=None,
-          max_line_search: int = 30, floor_factor: float = 1.0,
+          max_line_search: int = 30, floor_factor: float = 1.0, decrement_rtol: float = 1e-12,
           patience: int = 6, allow_mechanism: bool = False, plain: bool = False,
           verbose: bool = False) -> SolveResult:
     """Find an equilibrium (a stationary point, normally a minimum) of ``forms`` under ``constraints``.
@@ -156,6 +161,11 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     rtol, atol, force_scale, floor_factor : convergence ``|P^T g| <= max(atol, rtol * force_scale, floor)``
         with ``floor = floor_factor * |K_ref dx_ulp|`` (see the module docstring); ``force_scale``
         overrides the default scale (loads, reference internal force, reactions).
+    decrement_rtol : where only the floor is met (``rtol * force_scale < |P^T g| <= floor``), convergence
+        also needs the Newton decrement ``-dq . r`` below ``decrement_rtol`` times
+        ``|E_internal| + |W_external|`` (or below the decrement of the floor's own residual
+        ``K_ref dx_ulp``), so that round-off in the stiff directions cannot hide a residual in
+        the soft ones.
     patience : stop (not converged) when in this many iterations neither the best residual has halved nor
         the energy has fallen by more than 1e-9 of its magnitude.
     max_iter : Newton iteration cap.
@@ -229,7 +239,9 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     prestrain_scale = float(np.linalg.norm(cmap.reduce_vector(np.asarray(grad_ref).ravel() + f_ext_full)))
     ulp_step = np.finfo(float).eps * float(np.abs(x_ref).max()) * np.where(
         np.random.default_rng(0).random(cmap.n_q) < 0.5, -1.0, 1.0)
-    floor = floor_factor * float(np.linalg.norm(K_ref @ ulp_step))
+    K_ulp = K_ref @ ulp_step
+    floor = floor_factor * float(np.linalg.norm(K_ulp))
+    decrement_floor = floor_factor**2 * abs(float(ulp_step @ K_ulp))  # the decrement of a residual K dx_ulp
     constrained = cmap.constrained_dofs
 
     def tolerance_at(gradient):
@@ -260,7 +272,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     lin_res = 0.0
     best_it, progress_energy = 0, energy
     for it in range(max_iter + 1):
-        if rnorm <= tol:
+        if rnorm <= max(atol, rtol * scale):
             return result(True, "residual below tolerance", it, neg, lin_res)
         # progress: the residual halves its best, or the energy falls by more than 1e-9 of its magnitude
         if best is None or rnorm <= 0.5 * best[0] or energy < progress_energy - 1e-9 * energy_magnitude():
@@ -288,6 +300,8 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             dq, info = timed("linear", lin.solve, K + shift * sp.identity(K.shape[0], format="csr"), -r)
         slope = float(dq @ r)
         e_magnitude = energy_magnitude()
+        if rnorm <= tol and shift == 0.0 and -slope <= max(decrement_rtol * e_magnitude, decrement_floor):
+            return result(True, "residual at its round-off floor (Newton decrement at round-off)", it, neg, lin_res)
         e_roundoff = 1e-12 * e_magnitude
         alpha = 1.0
         accepted = False
