@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 
+import ddg_shell as ds
 from ddg_shell import paths
 from ddg_shell.paths.cap_eversion import bistability_threshold, cap_eversion, cyclic_projector, rescaled_cap_mesh
 from ddg_shell.mesh import spherical_cap
 
 H_COARSE = 1.4  # mm; ~190 vertices
+SOFT_SHARE = 0.9  # measured 0.96 at H_COARSE (0.997 in the two soft modes at h = 0.7, t = 0.5)
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +51,21 @@ def test_biased_band_converges_to_an_index_one_saddle(cap, folded):
     cert = paths.certify_saddle(cap.problem, result.saddle)
     assert cert.index1, cert.describe()
     assert cap.asymmetry(cap.x(result.saddle)) > 0.1
+
+
+def test_rotation_mode_is_the_soft_mode_of_the_fold_saddle(cap, folded):
+    """The generator of the fold's rotation about the axis: ~0 on the axisymmetric everted state, and at the fold
+    saddle almost all in the span of the Hessian's lowest eigenvectors; deflating it keeps the index at 1."""
+    x = cap.x(folded.saddle)
+    xi = cap.rotation_mode(x)
+    assert np.linalg.norm(cap.rotation_mode(cap.everted.x)) < 0.1 * np.linalg.norm(xi)
+    assert np.linalg.norm(cap.rotation_mode(cap.mesh.X)) < 1e-12  # the reference: nothing to rotate
+    s = ds.solvers.lowest_spectrum(cap.problem.hessian(folded.saddle), 3, vectors=True)
+    share = np.sum((s.vectors.T @ xi) ** 2) / (xi @ xi)
+    assert share > SOFT_SHARE, share
+    cert = paths.certify_saddle(cap.problem, folded.saddle, deflate=xi)
+    assert cert.n_negative == 1 and cert.reduced_n_negative == 1
+    assert cert.reduced_eigenvalues[0] == pytest.approx(cert.eigenvalues[0], rel=0.05)  # the unstable mode stays
 
 
 def test_axisymmetric_band_is_higher_and_unstable_to_folds(cap, folded):

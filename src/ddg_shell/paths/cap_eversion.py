@@ -152,9 +152,11 @@ class CapEversion:
         (rotate the deformed shape and relabel the material points); its
         generator, ``xi = e_z x x - d_phi x`` with ``d_phi x = (grad_X x)(e_z x X)``,
         vanishes on the fixed rim, so it is an admissible, zero-energy
-        direction.  ``d_phi x`` per vertex: the derivative of the piecewise
-        linear interpolant of x along ``e_z x X`` (projected into each face),
-        averaged over the vertex's faces with area weights.  Zero for an
+        direction.  ``d_phi x`` per vertex, averaged over the vertex's faces with
+        area weights: in each face the derivative of the linear interpolant of
+        x along the in-plane part of ``W = e_z x X``, plus W's normal part
+        carried by the deformed unit normal (Kirchhoff-Love), so that the
+        reference state and rigid rotations about the axis give exactly 0.  Zero for an
         axisymmetric state (up to the mesh's discretization); the near-zero
         Hessian mode of a fold saddle (``certify_saddle(..., deflate=...)``).
         """
@@ -163,10 +165,13 @@ class CapEversion:
         e = x[F[:, 1:]] - x[F[:, :1]]
         metric_inv = np.linalg.inv(np.einsum("fai,fbi->fab", E, E))
         W = np.cross([0.0, 0.0, 1.0], X[F])  # (F, 3, 3) azimuthal direction at each corner
-        coeff = np.einsum("fab,fbi,fci->fca", metric_inv, E, W)  # (F, 3 corners, 2): W in the edge basis
+        coeff = np.einsum("fab,fbi,fci->fca", metric_inv, E, W)  # (F, 3 corners, 2): in-plane W in the edge basis
+        N, n = np.cross(E[:, 0], E[:, 1]), np.cross(e[:, 0], e[:, 1])
+        N, n = N / np.linalg.norm(N, axis=1)[:, None], n / np.linalg.norm(n, axis=1)[:, None]
+        d_face = np.einsum("fca,fai->fci", coeff, e) + np.einsum("fci,fi->fc", W, N)[:, :, None] * n[:, None, :]
         areas = self.mesh.face_areas()
         d_phi = np.zeros_like(x)
-        np.add.at(d_phi, F.ravel(), (areas[:, None, None] * np.einsum("fca,fai->fci", coeff, e)).reshape(-1, 3))
+        np.add.at(d_phi, F.ravel(), (areas[:, None, None] * d_face).reshape(-1, 3))
         d_phi /= self._vertex_areas()[:, None] * 3.0
         xi = np.cross([0.0, 0.0, 1.0], x) - d_phi
         return np.asarray(self.problem.cmap.PT @ xi.ravel()).ravel()
