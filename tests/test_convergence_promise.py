@@ -182,3 +182,19 @@ def test_converged_means_small_residual_and_mechanisms_are_caught(seed, n_points
     work = np.linalg.norm(null.T @ cmap.reduce_vector(forms.external_force()))
     if work > 1e-6 * np.linalg.norm(load) * 1e-3:
         assert not result.converged, (work, result.reason)
+
+
+def test_loose_vertex_is_named(strip):
+    """A vertex in no face carries no stiffness: loaded, the solve refuses and names it; unloaded, the
+    rest solves normally and reports its three free translations."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshQualityWarning)
+        mesh = ds.ShellMesh(np.vstack([strip.X, [[5.0, 3.0, 0.0]]]), strip.faces)
+    loose = mesh.n_vertices - 1
+    shell, tip, forms = _cantilever(mesh)
+    clamp = ds.Clamp(mesh, ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0) & (X[:, 1] <= 1)))
+    result = ds.solve(forms, clamp)
+    assert result.converged and result.free_modes == 3
+    with pytest.warns(ds.MechanismWarning, match=f"vertices \\[{loose}\\] belong to no face"):
+        refused = ds.solve(forms + ds.NodalLoad(mesh, [loose], (0, 0, -0.1)), clamp)
+    assert not refused.converged

@@ -214,6 +214,8 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             state = (history[-1] if history else np.nan, x, q, energy, grad, tol, scale)
         else:
             state = best
+        if not converged and free is not None and free.count and "rigid-body" not in reason:
+            reason = f"{reason}; note: {free.describe()}"
         return SolveResult(x=state[1], q=state[2], converged=converged, reason=reason, iterations=it,
                            residual=state[0], residual_history=history, energy=state[3], gradient=state[4],
                            time=time.perf_counter() - t_start, negative_pivots=neg, tolerance=state[5],
@@ -262,6 +264,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             warnings.warn(reason, MechanismWarning, stacklevel=2)
             return result(False, reason, 0)
         _log.info("%s; the load is balanced on them: the equilibrium is unique only up to them", free.describe())
+    loose_gauge = _loose_gauge(cmap, free, K_ref)
 
     def energy_magnitude():
         """|E_internal| + |W_external|: the size of the numbers the total energy is made of."""
@@ -286,6 +289,8 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
                                  f"iterations (best residual {best[0]:.3e} > tolerance {best[5]:.3e})",
                           it, neg, lin_res)
         K = K_ref if (it == 0 and same_start) else timed("reduce", cmap.reduce_matrix, hess)
+        if loose_gauge is not None:
+            K = K + loose_gauge
         dq, info = timed("linear", lin.solve, K, -r)
         neg = info.get("negative_pivots")
         lin_res = info.get("residual", 0.0)
@@ -334,6 +339,26 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
             print("  " + message)
     return result(False, f"no convergence in {max_iter} iterations (best residual {best[0]:.3e} > "
                          f"tolerance {best[5]:.3e})", max_iter, neg, lin_res)
+
+
+def _loose_gauge(cmap, free, K_ref):
+    """Diagonal stiffness on the free DOFs of vertices in no face (their rows of K are empty), or None.
+
+    Such a DOF has no energy, and when the load on it is balanced (zero) its Newton step is zero; a
+    unit of the Hessian's scale on its diagonal keeps the factorization regular without changing any
+    other step.
+    """
+    if free is None or not free.loose_vertices.size:
+        return None
+    loose_dofs = (3 * free.loose_vertices[:, None] + np.arange(3)).ravel()
+    columns = np.unique(cmap.PT[:, loose_dofs].tocoo().row)
+    columns = columns[np.asarray(abs(K_ref[columns]).sum(axis=1)).ravel() == 0.0]  # only empty rows
+    if not columns.size:
+        return None
+    scale = float(np.abs(K_ref.diagonal()).max()) or 1.0
+    diag = np.zeros(cmap.n_q)
+    diag[columns] = scale
+    return sp.diags(diag, format="csr")
 
 
 def _first_mesh(forms):
