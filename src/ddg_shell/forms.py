@@ -17,12 +17,13 @@ from .constraints import node_indices, node_vectors, vector3
 from .errors import MaterialError
 from .materials import Material
 from .mesh.shell_mesh import ShellMesh
-from .shell_kernel import shell_kernel
+from .shell.densities import Density, neo_hookean
 from .sparsity import HessianPattern
 
 _EMPTY2 = np.empty((0, 2))
 _EMPTY3 = np.empty((0, 3))
 _EMPTY18 = np.empty((0, 18))
+_EMPTY00 = np.empty((0, 0))
 
 
 def _check_positions(x, n_vertices: int) -> np.ndarray:
@@ -127,6 +128,9 @@ class ShellEnergy(Form):
     bstar : (F, 3) or (F, 2, 2) array, optional
         Spontaneous second fundamental form in each face's covariant basis
         (E1, E2); default the reference ``b_bar`` (a passive shell).
+    law : ddg_shell.shell.Density, optional
+        Energy density per face (``ds.shell``: built-ins or your own from a
+        sympy expression); default the Neo-Hookean of spec eqs. 2.5-2.6.
 
     Sign convention: ``b = -e_a . dn/dxi_b`` with the face normal
     ``(e1 x e2)/|e1 x e2|``; a sphere with outward normals has principal
@@ -134,13 +138,20 @@ class ShellEnergy(Form):
     its normal.
     """
 
-    def __init__(self, mesh: ShellMesh, material: Material, thickness=None, density=None, bstar=None):
+    def __init__(self, mesh: ShellMesh, material: Material, thickness=None, density=None, bstar=None,
+                 law: Density | None = None):
         if not isinstance(mesh, ShellMesh):
             raise TypeError("mesh must be a ShellMesh")
         if not isinstance(material, Material):
             raise TypeError("material must be a Material")
         self.mesh = mesh
         self.material = material
+        self.law = neo_hookean() if law is None else law
+        if not isinstance(self.law, Density):
+            raise TypeError(f"law must be a ddg_shell.shell.Density; got {type(self.law).__name__}")
+        if self.law.n_q != 6:
+            raise ValueError(f"density {self.law.name!r} depends on the face normal; ShellEnergy takes (a, b) densities")
+        self._law_params = self.law.parameters(material)
         self.n_vertices = mesh.n_vertices
         F = mesh.n_faces
         X = mesh.X
@@ -213,6 +224,8 @@ class ShellEnergy(Form):
 
     # -------------------------------------------------------------- kernels
     def _run(self, x, mode, face_energy=_EMPTY2, b_out=_EMPTY3, bstar=None, face_grad=_EMPTY18):
+        """One pass of the law's face loop at ``bstar`` (default ``self.bstar``); returns (stretching, bending,
+        gradient, Hessian)."""
         x = _check_positions(x, self.n_vertices)
         grad = np.zeros((self.n_vertices, 3)) if mode >= 1 else _EMPTY3
         if mode >= 2:
@@ -223,11 +236,10 @@ class ShellEnergy(Form):
             data = np.empty(0)
             block_pos = np.empty((0, 6, 6), dtype=np.int64)
             row_stride = np.empty(0, dtype=np.int64)
-        mat = self.material
-        es, eb = shell_kernel(
+        es, eb = self.law.kernel(
             x, self.mesh.faces, self.mesh.opposite_vertex, self.mesh.adjacent_face, self._ref_edges,
-            self.reference_metric, self.ainv, self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend, mat.mu, mat.lam, mode,
-            grad, data, block_pos, row_stride, face_energy, b_out, face_grad,
+            self.reference_metric, self.ainv, self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend,
+            _EMPTY00, self._law_params, mode, grad, data, block_pos, row_stride, face_energy, b_out, face_grad,
         )
         hess = self.pattern.matrix(data) if mode >= 2 else None
         return es, eb, (grad if mode >= 1 else None), hess
