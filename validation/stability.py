@@ -19,20 +19,34 @@ Cases
   exact for the elastica), a clamped disc crumpled by a large centre load, and a
   clamped cap pushed through eversion by displacement control, with fold-over
   detection (adjacent face normals more than 90 deg apart).
+* bad input (issue 16): about 90 hostile inputs through the public API and the
+  CLI (node masks and float ids, wrong shapes, NaN, bad materials and
+  thickness, broken meshes, truncated and garbage mesh files, missing extras,
+  CLI misuse, unsupported or cut-free loaded bodies), each classified as
+  rejected with a clear error, an unclear error, or accepted silently
+  (``classify``); the checks require no unclear error and nothing accepted
+  silently.  Listed in the report and ``bad_input.csv``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
+import sys
+import tempfile
 import time
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import scipy.sparse.linalg as spla
 
 import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text
+from ddg_shell.errors import DDGShellError
 from ddg_shell.post import Check, SuiteResult
 from ddg_shell.problems import cantilever, clamped_plate, tip_deflection
 from ddg_shell.solvers import ReducedProblem, lowest_eigenvalues
@@ -266,6 +280,314 @@ def everted_cap(level):
                               f"apex pushed {pushed:.2f} of {depth:.2f}; force range [{F.min():.3g}, {F.max():.3g}]")]
 
 
+# ------------------------------------------------------------------ bad input (issue 16)
+@dataclass
+class Hostile:
+    """A hostile input: ``call()`` runs it through the public API or the CLI.
+
+    ``expect`` is "error" (the input must be refused) or "not converged" (a solve that must end with
+    ``converged=False``: a wrong answer reported as success is the worst outcome).
+    """
+
+    category: str
+    name: str
+    call: Callable[[], object]
+    expect: str = "error"
+
+
+@dataclass
+class _CLIRun:
+    """What ``ddg-shell ARGV`` did: exit status and stderr."""
+
+    status: int
+    stderr: str
+
+
+BAD_INPUT_COLUMNS = ["category", "input", "expected", "outcome", "message"]
+_PACKAGE_DIR = Path(ds.__file__).resolve().parent
+
+
+def _raised_by_ddg_shell(err: BaseException) -> bool:
+    """True when the innermost frame of ``err``'s traceback is ddg_shell's own code (a deliberate check)."""
+    tb = err.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    return tb is not None and Path(tb.tb_frame.f_code.co_filename).resolve().is_relative_to(_PACKAGE_DIR)
+
+
+def classify(case: Hostile) -> dict:
+    """Run one hostile input; its row: outcome "rejected" (a clear error), "unclear" or "accepted silently".
+
+    Clear: a ddg_shell error class, or a ValueError / TypeError / OSError raised by ddg_shell's own code
+    (not from inside NumPy, SciPy or meshio); for the CLI, exit status 2 with one line on stderr.  A
+    ``SystemExit`` or a raw library error is unclear.  For ``expect="not converged"``, a result with
+    ``converged=False`` counts as rejected and ``converged=True`` as accepted silently.
+    """
+    row = dict(category=case.category, input=case.name, expected=case.expect)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # mechanism and mesh-quality warnings are expected here
+        try:
+            out = case.call()
+        except KeyboardInterrupt:
+            raise
+        except BaseException as err:  # SystemExit included: it would end the caller's script
+            clear = isinstance(err, DDGShellError) or (
+                isinstance(err, (ValueError, TypeError, OSError)) and _raised_by_ddg_shell(err))
+            return row | dict(outcome="rejected" if clear else "unclear",
+                              message=f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}")
+    if isinstance(out, _CLIRun):
+        lines = out.stderr.strip().splitlines()
+        clear = out.status == 2 and len(lines) == 1
+        outcome = "rejected" if clear else ("accepted silently" if out.status == 0 else "unclear")
+        return row | dict(outcome=outcome, message=f"exit {out.status}: " + " / ".join(lines)[:300])
+    if case.expect == "not converged" and getattr(out, "converged", True) is False:
+        return row | dict(outcome="rejected", message=f"converged=False: {out.reason}")
+    return row | dict(outcome="accepted silently", message=repr(out)[:300])
+
+
+def _cli(*argv: str) -> _CLIRun:
+    from ddg_shell.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        status = main(list(argv))
+    return _CLIRun(status, err.getvalue())
+
+
+@contextlib.contextmanager
+def _without(module: str):
+    """Pretend the optional package ``module`` is not installed (``import`` raises ImportError)."""
+    saved = {name: sys.modules[name] for name in list(sys.modules) if name == module or name.startswith(module + ".")}
+    sys.modules[module] = None
+    try:
+        yield
+    finally:
+        del sys.modules[module]
+        sys.modules.update(saved)
+
+
+def _hidden(module: str, fn: Callable) -> Callable:
+    def call():
+        with _without(module):
+            return fn()
+    return call
+
+
+def _write_bytes(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
+def _cut_free_cantilever(mesh: ds.ShellMesh):
+    """The strip with the faces right of its middle detached (duplicated vertices), clamped at x = 0, tip loaded."""
+    X, faces = mesh.X, mesh.faces.copy()
+    right = X[faces].mean(axis=1)[:, 0] > 0.5 * X[:, 0].max()
+    seam = np.intersect1d(faces[right], faces[~right])
+    renumber = np.arange(len(X))
+    renumber[seam] = len(X) + np.arange(len(seam))
+    faces[right] = renumber[faces[right]]
+    cut = ds.ShellMesh(np.vstack([X, X[seam]]), faces)
+    return _loaded_strip(cut), ds.Clamp(cut, ds.band_nodes(cut, lambda P: np.isclose(P[:, 0], 0.0)))
+
+
+def _loaded_strip(mesh: ds.ShellMesh):
+    shell = ds.ShellEnergy(mesh, ds.Material(1.2e6, 0.0, 0.1))
+    tip = np.isclose(mesh.X[:, 0], mesh.X[:, 0].max())
+    return shell + ds.NodalLoad.total(mesh, tip, (0.0, 0.0, -0.1))
+
+
+def bad_input_cases(work: Path) -> list[Hostile]:
+    """The hostile inputs of issue 16 (files are written under ``work``)."""
+    from ddg_shell.constraints import reaction_forces
+    from ddg_shell.topopt.mma import optimize
+    from ddg_shell.topopt.sweep import run_sweep
+
+    work.mkdir(parents=True, exist_ok=True)
+    mesh = ds.mesh.strip(L=4.0, b=1.0, h=0.5, structured=True)
+    N, F = mesh.n_vertices, mesh.n_faces
+    root = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0.0))
+    tip = np.nonzero(np.isclose(mesh.X[:, 0], 4.0))[0]
+    mat = ds.Material(1.2e6, 0.3, 0.1)
+    shell = ds.ShellEnergy(mesh, mat)
+    forms = _loaded_strip(mesh)
+    clamp = ds.Clamp(mesh, root)
+    square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]])
+
+    def negative_thickness_in_place():
+        s = ds.ShellEnergy(mesh, mat)
+        s.thickness[2] = -0.1
+        s.update_weights()
+        return s
+
+    def continuation_to(stop):
+        load = forms.find(ds.NodalLoad)
+        base = load.forces.copy()
+        return ds.continuation(lambda f: setattr(load, "forces", base * f), forms, clamp, 0.0, stop, step=0.5)
+
+    # files: good ones written by ddg_shell, then truncated or replaced by garbage
+    files = {}
+    for ext in ("vtu", "vtk", "stl", "msh", "obj"):
+        ds.mesh.write_mesh(work / f"good.{ext}", mesh)
+        data = (work / f"good.{ext}").read_bytes()
+        files[ext] = data
+    state = work / "state.vtu"
+    ds.post.write_state(state, shell, mesh.X)
+    rng = np.random.default_rng(16)
+    garbage = rng.integers(0, 256, 600, dtype=np.uint8).tobytes()
+
+    def cut_at_line(data: bytes, fraction: float) -> bytes:
+        return data[: data.rfind(b"\n", 0, int(fraction * len(data))) + 1]
+
+    foreign_obj = files["obj"].split(b"\n", 1)[1]  # without ddg_shell's counts line, as other tools write it
+    cases = [
+        # node sets (item 2)
+        Hostile("node set", "Clamp with float ids [1.5, 2.5]", lambda: ds.Clamp(mesh, [1.5, 2.5])),
+        Hostile("node set", "Clamp with integer-valued floats [0.0, 1.0]", lambda: ds.Clamp(mesh, [0.0, 1.0])),
+        Hostile("node set", "Clamp with a NaN id", lambda: ds.Clamp(mesh, [0, np.nan])),
+        Hostile("node set", "Clamp with a 0/1 float mask", lambda: ds.Clamp(mesh, np.isclose(mesh.X[:, 0], 0) * 1.0)),
+        Hostile("node set", "Clamp with a mask one entry short", lambda: ds.Clamp(mesh, np.ones(N - 1, bool))),
+        Hostile("node set", "Clamp with an all-False mask", lambda: ds.Clamp(mesh, np.zeros(N, bool))),
+        Hostile("node set", "Clamp with index N", lambda: ds.Clamp(mesh, [0, N])),
+        Hostile("node set", "Clamp with index -1", lambda: ds.Clamp(mesh, [-1])),
+        Hostile("node set", "Clamp with string ids", lambda: ds.Clamp(mesh, ["0", "1"])),
+        Hostile("node set", "Clamp with components (3,)", lambda: ds.Clamp(mesh, root, components=(3,))),
+        Hostile("node set", "Clamp with a 2-vector displacement", lambda: ds.Clamp(mesh, root, displacement=(0, 1))),
+        Hostile("node set", "NodalLoad.total on a mask one entry long", lambda: ds.NodalLoad.total(
+            mesh, np.ones(N + 1, bool), (0, 0, 1))),
+        Hostile("node set", "NodalLoad with float ids", lambda: ds.NodalLoad(mesh, tip + 0.5, (0, 0, 1))),
+        Hostile("node set", "NodalLoad.couple with an empty row", lambda: ds.NodalLoad.couple(
+            mesh, [], tip, (0, 1, 0))),
+        Hostile("node set", "RigidTranslation on a NaN id", lambda: ds.RigidTranslation(mesh, [np.nan], [(0, 0, 1)])),
+        Hostile("node set", "Springs with one stiffness too many", lambda: ds.Springs(mesh, tip, np.ones(len(tip) + 1))),
+        Hostile("node set", "reaction_forces at float ids", lambda: reaction_forces(np.zeros((N, 3)), [0.5])),
+        Hostile("node set", "band_nodes with a wrong-length mask", lambda: ds.band_nodes(mesh, np.ones(3, bool))),
+        # forces, vectors, shapes (item 10)
+        Hostile("shape", "NodalLoad with a 2-vector force", lambda: ds.NodalLoad(mesh, tip, (0, 1))),
+        Hostile("shape", "NodalLoad.total with a 2-vector total", lambda: ds.NodalLoad.total(mesh, tip, (0, 1))),
+        Hostile("shape", "NodalLoad with one row per node, one row short", lambda: ds.NodalLoad(
+            mesh, tip, np.ones((len(tip) - 1, 3)))),
+        Hostile("shape", "NodalLoad.couple with a 2-vector moment", lambda: ds.NodalLoad.couple(
+            mesh, root, tip, (0, 1))),
+        Hostile("shape", "RigidTranslation with 2-component directions", lambda: ds.RigidTranslation(
+            mesh, tip, [(1, 0)])),
+        Hostile("shape", "PrescribedRotation with a zero axis", lambda: ds.PrescribedRotation(
+            mesh, tip, (0, 0, 0), (4, 0, 0))),
+        Hostile("shape", "solve with x_init of shape (3, 3)", lambda: ds.solve(forms, clamp, x_init=np.zeros((3, 3)))),
+        Hostile("shape", "solve with x_init transposed (3, N)", lambda: ds.solve(forms, clamp, x_init=mesh.X.T)),
+        Hostile("shape", "energy at positions of shape (N - 1, 3)", lambda: shell.energy(mesh.X[:-1])),
+        Hostile("shape", "ShellEnergy with thickness of length F - 1", lambda: ds.ShellEnergy(
+            mesh, mat, thickness=np.full(F - 1, 0.1))),
+        Hostile("shape", "ShellEnergy with bstar of shape (F, 2)", lambda: ds.ShellEnergy(
+            mesh, mat, bstar=np.zeros((F, 2)))),
+        # NaN and inf
+        Hostile("NaN", "NodalLoad with a NaN force", lambda: ds.NodalLoad(mesh, tip, (0, 0, np.nan))),
+        Hostile("NaN", "solve with a NaN in x_init", lambda: ds.solve(forms, clamp, x_init=np.where(
+            np.arange(3 * N).reshape(N, 3) == 5, np.nan, mesh.X))),
+        Hostile("NaN", "PrescribedRotation with angle NaN", lambda: ds.PrescribedRotation(
+            mesh, tip, (0, 1, 0), (4, 0, 0), angle=np.nan)),
+        Hostile("NaN", "ShellEnergy with a NaN density", lambda: ds.ShellEnergy(
+            mesh, mat, density=np.where(np.arange(F) == 3, np.nan, 1.0))),
+        Hostile("NaN", "continuation to stop = NaN", lambda: continuation_to(np.nan)),
+        Hostile("NaN", "continuation to stop = inf", lambda: continuation_to(np.inf)),
+        # materials and thickness
+        Hostile("material", "nu = 0.5", lambda: ds.Material(1.0, 0.5, 0.1)),
+        Hostile("material", "nu = -1.2", lambda: ds.Material(1.0, -1.2, 0.1)),
+        Hostile("material", "E = 0", lambda: ds.Material(0.0, 0.3, 0.1)),
+        Hostile("material", "E = NaN", lambda: ds.Material(np.nan, 0.3, 0.1)),
+        Hostile("material", "E = 'steel'", lambda: ds.Material("steel", 0.3, 0.1)),
+        Hostile("material", "thickness = -0.1", lambda: ds.Material(1.0, 0.3, -0.1)),
+        Hostile("material", "per-face thickness with a negative entry", lambda: ds.ShellEnergy(
+            mesh, mat, thickness=np.where(np.arange(F) == 1, -0.1, 0.1))),
+        Hostile("material", "negative thickness set in place, then update_weights()", negative_thickness_in_place),
+        # meshes
+        Hostile("mesh", "ShellMesh with no faces", lambda: ds.ShellMesh(square, np.empty((0, 3), int))),
+        Hostile("mesh", "ShellMesh with an empty face list", lambda: ds.ShellMesh(square, [])),
+        Hostile("mesh", "ShellMesh with a face index 7 of 4 vertices", lambda: ds.ShellMesh(square, [[0, 1, 7]])),
+        Hostile("mesh", "ShellMesh with a NaN vertex", lambda: ds.ShellMesh(
+            np.where(np.arange(12).reshape(4, 3) == 4, np.nan, square), [[0, 1, 2], [0, 2, 3]])),
+        Hostile("mesh", "ShellMesh with a degenerate face", lambda: ds.ShellMesh(
+            [[0, 0, 0], [1, 0, 0], [2, 0, 0.0]], [[0, 1, 2]])),
+        Hostile("mesh", "ShellMesh with face index 0.5", lambda: ds.ShellMesh(square, [[0, 1, 2.5]])),
+        Hostile("mesh", "ShellMesh with quads", lambda: ds.ShellMesh(square, [[0, 1, 2, 3]])),
+        Hostile("mesh", "ShellMesh with string positions", lambda: ds.ShellMesh([["a", "b", "c"]] * 3, [[0, 1, 2]])),
+        Hostile("mesh", "ShellMesh with inconsistent orientation", lambda: ds.ShellMesh(
+            square, [[0, 1, 2], [3, 2, 0]])),
+        Hostile("mesh", "strip with h = 1e-9 (too many triangles)", lambda: ds.mesh.strip(10.0, 1.0, 1e-9)),
+        Hostile("mesh", "strip with h = -1", lambda: ds.mesh.strip(10.0, 1.0, -1.0)),
+    ]
+    for ext, data in files.items():  # truncated and garbage files (item 5)
+        for fraction in (0.5, 0.9):
+            path = _write_bytes(work / f"cut{int(100 * fraction)}.{ext}", cut_at_line(data, fraction))
+            cases.append(Hostile("file", f"read_mesh of a .{ext} cut at {100 * fraction:.0f} % (line end)",
+                                 lambda path=path: ds.mesh.read_mesh(path)))
+        path = _write_bytes(work / f"garbage.{ext}", garbage)
+        cases.append(Hostile("file", f"read_mesh of a garbage .{ext}", lambda path=path: ds.mesh.read_mesh(path)))
+    obj_cut = _write_bytes(work / "foreign_cut.obj", cut_at_line(foreign_obj, 0.8))
+    cases += [
+        Hostile("file", "read_mesh of another tool's .obj cut in its faces", lambda: ds.mesh.read_mesh(obj_cut)),
+        Hostile("file", "read_mesh of an empty .msh", lambda: ds.mesh.read_mesh(_write_bytes(work / "e.msh", b""))),
+        Hostile("file", "read_mesh of a .ply header cut short", lambda: ds.mesh.read_mesh(
+            _write_bytes(work / "h.ply", b"ply\n"))),
+        Hostile("file", "read_mesh of an .off without counts", lambda: ds.mesh.read_mesh(
+            _write_bytes(work / "h.off", b"OFF\n"))),
+        Hostile("file", "read_mesh of a missing file", lambda: ds.mesh.read_mesh(work / "missing.vtu")),
+        Hostile("file", "read_mesh of a folder", lambda: ds.mesh.read_mesh(work)),
+        Hostile("file", "read_mesh of an unknown format", lambda: ds.mesh.read_mesh(
+            _write_bytes(work / "mesh.xyz", b"1 2 3\n"))),
+        # missing extras
+        Hostile("extra", "linear_solver='pardiso' without pypardiso", _hidden(
+            "pypardiso", lambda: ds.solve(forms, clamp, linear_solver="pardiso"))),
+        Hostile("extra", "linear_solver='amg' without pyamg", _hidden(
+            "pyamg", lambda: ds.solve(forms, clamp, linear_solver="amg"))),
+        Hostile("extra", "topopt optimize without nlopt", _hidden("nlopt", lambda: optimize(None, 0.5))),
+        Hostile("extra", "topopt run_sweep without dask", _hidden("dask", lambda: run_sweep([], work / "sweep"))),
+        Hostile("extra", "an unknown linear solver name", lambda: ds.solve(forms, clamp, linear_solver="mumps")),
+        # CLI misuse
+        Hostile("CLI", "ddg-shell view of a missing file", lambda: _cli("view", str(work / "missing.vtu"))),
+        Hostile("CLI", "ddg-shell view of a garbage .vtu", lambda: _cli("view", str(work / "garbage.vtu"))),
+        Hostile("CLI", "ddg-shell view --field nope", lambda: _cli("view", str(state), "--field", "nope")),
+        Hostile("CLI", "ddg-shell validate nope", lambda: _cli("validate", "nope")),
+        Hostile("CLI", "ddg-shell validate --level medium", lambda: _cli("validate", "--level", "medium")),
+        Hostile("CLI", "ddg-shell validate --out at a file", lambda: _cli("validate", "stability", "--out", str(state))),
+        Hostile("CLI", "ddg-shell demo --h 1e-9", lambda: _cli("demo", "--h", "1e-9")),
+        Hostile("CLI", "ddg-shell demo --h -1", lambda: _cli("demo", "--h", "-1")),
+        Hostile("CLI", "ddg-shell demo --h abc", lambda: _cli("demo", "--h", "abc")),
+        Hostile("CLI", "ddg-shell frobnicate", lambda: _cli("frobnicate")),
+        # solver-level: a wrong answer must not be reported as converged (item 1)
+        Hostile("solve", "loaded cantilever with no supports", lambda: ds.solve(forms), "not converged"),
+        Hostile("solve", "loaded part cut free by duplicate vertices", lambda: ds.solve(*_cut_free_cantilever(mesh)),
+                "not converged"),
+    ]
+    return cases
+
+
+def bad_input(work: Path) -> list[dict]:
+    """Classify every hostile input of ``bad_input_cases(work)``; one row each (``BAD_INPUT_COLUMNS``)."""
+    return [classify(case) for case in bad_input_cases(work)]
+
+
+def bad_input_markdown(rows: list[dict]) -> str:
+    counts = {k: sum(r["outcome"] == k for r in rows) for k in ("rejected", "unclear", "accepted silently")}
+    head = (f"## Bad input\n\n{len(rows)} hostile inputs through the public API and the CLI: "
+            f"{counts['rejected']} rejected with a clear error, {counts['unclear']} with an unclear error, "
+            f"{counts['accepted silently']} accepted silently. Clear: a ddg_shell error, or a ValueError / "
+            "TypeError / OSError raised by ddg_shell's own checks; for the CLI, exit status 2 with one line on "
+            "stderr; for a solve that must fail, converged=False.\n\n")
+    table = "| " + " | ".join(BAD_INPUT_COLUMNS) + " |\n|" + "---|" * len(BAD_INPUT_COLUMNS) + "\n"
+    lines = ["| " + " | ".join(str(r[c]).replace("|", "\\|") for c in BAD_INPUT_COLUMNS) + " |" for r in rows]
+    return head + table + "\n".join(lines) + "\n"
+
+
+def bad_input_checks(rows: list[dict]) -> list[Check]:
+    """Acceptance: no hostile input accepted silently, none with an unclear error."""
+    out = []
+    for outcome in ("accepted silently", "unclear"):
+        names = [r["input"] for r in rows if r["outcome"] == outcome]
+        out.append(Check(f"bad input: {outcome}", f"0 of {len(rows)} hostile inputs {outcome}", str(len(names)),
+                         not names, "; ".join(names)))
+    return out
+
+
 def _markdown(rows) -> str:
     head = "| " + " | ".join(COLUMNS) + " |\n|" + "---|" * len(COLUMNS) + "\n"
     lines = []
@@ -289,12 +611,13 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
         print(f"  {name}: {time.perf_counter() - t1:.1f} s")
     modulus_rows, spread = modulus_cases(level)
     rows += modulus_rows
+    t1 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as work:  # the truncated and garbage mesh files
+        hostile = bad_input(Path(work))
+    print(f"  bad input: {len(hostile)} inputs, {time.perf_counter() - t1:.1f} s")
     total = time.perf_counter() - t0
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=COLUMNS)
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(out / "table.csv", buffer.getvalue())
+    atomic_write_text(out / "table.csv", _csv(rows, COLUMNS))
+    atomic_write_text(out / "bad_input.csv", _csv(hostile, BAD_INPUT_COLUMNS))
     failed = [r["case"] for r in rows if not r["converged"]]
     report = (f"# Numerical stability (level {level})\n\nRun time {total:.0f} s. Condition numbers are "
               "lambda_max/lambda_min of the reduced Hessian at the solution (Lanczos); linear residuals are "
@@ -302,10 +625,19 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
               "(Euler-Bernoulli, Kirchhoff plate, pure bending); the Kirchhoff and beam references use L_eff / R_eff "
               f"as in spec 2.4.\n\nSpread of w/w_ref over E = 1 ... 1e12: {spread:.1e}.\n\n"
               + _markdown(rows)
-              + ("\nAll cases converged.\n" if not failed else f"\nNot converged: {', '.join(failed)} (single solves, where listed, are rescued by their load-stepped rows).\n"))
+              + ("\nAll cases converged.\n" if not failed else f"\nNot converged: {', '.join(failed)} (single solves, where listed, are rescued by their load-stepped rows).\n")
+              + "\n" + bad_input_markdown(hostile))
     atomic_write_text(out / "report.md", report)
     print(_markdown(rows))
-    return SuiteResult("stability", checks(rows, spread), total, out / "report.md")
+    return SuiteResult("stability", checks(rows, spread) + bad_input_checks(hostile), total, out / "report.md")
+
+
+def _csv(rows: list[dict], columns: list[str]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
 
 
 def checks(rows: list[dict], spread: float) -> list[Check]:

@@ -92,7 +92,7 @@ def read_meshio(path):
 
     path = Path(path)
     if not path.is_file():
-        raise MeshError(f"{path}: no such file")
+        raise MeshError(f"{path}: {'a folder, not a mesh file' if path.is_dir() else 'no such file'}")
     problem = _header_problem(path)
     if problem:
         raise MeshError(f"{path}: not a mesh file, or truncated: {problem}")
@@ -101,12 +101,13 @@ def read_meshio(path):
         with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said), \
                 warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            m = meshio.read(path)
+            m = meshio.read(path, file_format=_msh_format(path))
     except (Exception, SystemExit) as err:  # not KeyboardInterrupt
-        lines = [line.strip() for line in said.getvalue().splitlines() if line.strip()]
-        reason = "; ".join(lines + ([f"{type(err).__name__}: {err}"] if not isinstance(err, SystemExit) else []))
-        raise MeshError(f"{path}: cannot read it as a mesh ({reason or type(err).__name__})") from None
-    messages = [line.strip() for line in said.getvalue().splitlines() if line.strip()]
+        said = [line for line in _said(said) if "Couldn't read file" not in line]  # that one repeats the path
+        reason = "; ".join(said + ([f"{type(err).__name__}: {err}"] if not isinstance(err, SystemExit) else []))
+        raise MeshError(f"{path}: cannot read it as a {path.suffix or 'mesh'} file, corrupt or truncated "
+                        f"({reason or 'meshio gives no reason'})") from None
+    messages = _said(said)
     problem = _truncation(path, m, messages)
     if problem:
         raise MeshError(f"{path}: the file looks truncated or corrupt: {problem}")
@@ -118,9 +119,28 @@ def read_meshio(path):
     return m
 
 
+def _said(buffer) -> list[str]:
+    """The non-blank lines meshio printed, without its ``Error:`` / ``Warning:`` prefixes."""
+    lines = (line.strip() for line in buffer.getvalue().splitlines())
+    return [line.removeprefix("Error: ").removeprefix("Warning: ") for line in lines if line]
+
+
+def _msh_format(path: Path) -> str | None:
+    """meshio's format name for a ``.msh`` file: "gmsh" when it starts with ``$MeshFormat``, else "ansys"."""
+    if path.suffix.lower() != ".msh":
+        return None
+    return "gmsh" if _head(path, 64).lstrip().startswith(b"$MeshFormat") else "ansys"
+
+
 def _header_problem(path: Path) -> str | None:
-    """What is missing from a .ply / .off header (meshio's readers would loop forever), or None."""
+    """What is missing or cut from a file that meshio's readers would loop forever on, or None.
+
+    Those readers: .ply without ``end_header``, .off without its counts line, and ANSYS/Fluent .msh
+    (a section cut open: the file must end with the closing parenthesis of its last section).
+    """
     suffix, head = path.suffix.lower(), _head(path, 65536)
+    if _msh_format(path) == "ansys" and not _last_line(path).endswith(b")"):
+        return "an ANSYS/Fluent .msh file must end with ')' closing its last section"
     if suffix == ".ply" and b"end_header" not in head:
         return "its PLY header has no 'end_header' line"
     if suffix == ".off" and not any(line.strip() and not line.strip().startswith(b"#")
@@ -218,7 +238,8 @@ def write_mesh(path, mesh: ShellMesh) -> None:
     if gmsh_file:  # meshio's gmsh writer wants physical/geometrical tags
         tags = np.ones(mesh.n_faces, dtype=np.int32)
         cell_data = {"gmsh:physical": [tags], "gmsh:geometrical": [tags]}
-    meshio.Mesh(mesh.X, [("triangle", mesh.faces)], point_data=point_data, cell_data=cell_data).write(path)
+    meshio.Mesh(mesh.X, [("triangle", mesh.faces)], point_data=point_data, cell_data=cell_data).write(
+        path, file_format="gmsh" if gmsh_file else None)  # meshio's first guess for .msh is ANSYS
     if Path(path).suffix.lower() == ".obj":  # no counts in the format: record them for read_meshio's check
         text = Path(path).read_text()
         Path(path).write_text(_OBJ_COUNTS.format(mesh.n_vertices, mesh.n_faces) + "\n" + text)
