@@ -1,5 +1,6 @@
 """Every script in examples/ runs at a small size and reproduces its headline number against its reference."""
 
+import numpy as np
 import pytest
 
 
@@ -47,3 +48,9 @@ def test_03_light_driven_disc(example):
     assert out["resolution"] <= 0.0025
     assert out["critical"] == pytest.approx(out["reference"], rel=0.08)  # free-plate FvK Ritz model
     assert min(out["aspect_before"]) > 0.6 and out["aspect_after"] < out["aspect_before"][-1]  # bowl, then less so
+
+
+def test_07_custom_material(example):
+    out = example("07_custom_material").main(h=0.5, stretches=(1.5, 2.5))
+    # homogeneous uniaxial tension is exact on linear triangles: the closed form to solver tolerance
+    np.testing.assert_allclose(out["P"], out["P_ref"], rtol=1e-6)
