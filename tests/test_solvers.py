@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 import ddg_shell as ds
-from ddg_shell.solvers.linear import AMGCGSolver, DirectSolver, get_linear_solver, pardiso_available
+from ddg_shell.solvers.linear import AMGCGSolver, DirectSolver, PardisoSolver, get_linear_solver, pardiso_available
 
 
 def _spd_and_indefinite(n=60, seed=0):
@@ -32,12 +32,13 @@ def test_direct_backends_solve_and_count_negative_eigenvalues(name):
 
 
 @pytest.mark.skipif(not pardiso_available(), reason="pypardiso not installed")
-def test_pardiso_reuses_the_analysis_while_the_pattern_is_unchanged():
+def test_pardiso_reuses_the_analysis_of_each_pattern_it_has_seen():
     spd, indefinite, b = _spd_and_indefinite()
-    solver = get_linear_solver("pardiso")
-    runs = [(spd, False), (indefinite, True), (2.0 * spd, True)]
-    other = _spd_and_indefinite(seed=1)[0]  # another pattern: analysed afresh
-    runs += [(other, False), (other, True)]
+    solver = PardisoSolver(max_patterns=2)
+    other = _spd_and_indefinite(seed=1)[0]  # another pattern: analysed afresh, the first one's analysis kept
+    third = _spd_and_indefinite(seed=2)[0]  # a third pattern evicts the least recently used (other)
+    runs = [(spd, False), (indefinite, True), (2.0 * spd, True), (other, False), (other, True), (spd, True),
+            (third, False), (spd, True), (other, False)]
     for K, reused in runs:
         x, info = solver.solve(K, b)
         assert info["analysis_reused"] is reused

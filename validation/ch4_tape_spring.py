@@ -84,7 +84,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 
 import ddg_shell as ds
 from ddg_shell.checkpoint import (atomic_write_text, fingerprint, remove_checkpoint, resume_env, resume_from,
@@ -94,7 +93,7 @@ from ddg_shell.post import pyplot, save_figure, write_figure, write_state
 from ddg_shell.post.report import (Check, Column, SuiteResult, checks_table, markdown_table, relative_error,
                                    write_table)
 from ddg_shell.references import tape_spring as wuest
-from ddg_shell.solvers.linear import LinearSolver, get_linear_solver
+from ddg_shell.solvers.linear import LinearSolver, get_linear_solver, pardiso_available
 
 # ----------------------------------------------------------------------------- levels
 
@@ -158,52 +157,10 @@ def section_of(setup: dict) -> wuest.TapeSection:
 
 
 # ----------------------------------------------------------------------------- linear solver
-class PardisoKeepAnalysis(LinearSolver):
-    """MKL PARDISO (symmetric indefinite) keeping its symbolic analysis while the sparsity pattern holds.
-
-    The reduced Hessian of a fixed constraint map always has the same pattern,
-    so the fill-reducing ordering (PARDISO phase 11) is computed once and each
-    Newton step refactors (phase 23: numerical factorization and solve).
-    Reports the inertia (``iparm[22]``, negative eigenvalues) like the core's
-    ``PardisoSolver``.  Built on pypardiso's low-level call; ``make_solver``
-    falls back to the core default when pypardiso is missing.
-    """
-
-    name = "pardiso-keep-analysis"
-
-    def __init__(self):
-        import pypardiso
-
-        self._pardiso = pypardiso.PyPardisoSolver(mtype=-2)
-        self._pardiso.set_statistical_info_off()
-        self._pattern = None
-
-    def _same_pattern(self, upper) -> bool:
-        return (self._pattern is not None and np.array_equal(upper.indptr, self._pattern[0])
-                and np.array_equal(upper.indices, self._pattern[1]))
-
-    def solve(self, K, rhs):
-        upper = sp.triu(sp.csr_matrix(K), format="csr")
-        upper.sort_indices()
-        rhs = np.ascontiguousarray(rhs, dtype=np.float64)
-        if not self._same_pattern(upper):
-            self._pardiso.set_phase(11)
-            self._pardiso._call_pardiso(upper, rhs)
-            self._pattern = (upper.indptr.copy(), upper.indices.copy())
-        self._pardiso.set_phase(23)
-        x = self._pardiso._call_pardiso(upper, rhs)
-        nr = np.linalg.norm(rhs)
-        residual = float(np.linalg.norm(K @ x - rhs) / nr) if nr > 0 else 0.0
-        return x, {"solver": self.name, "residual": residual, "negative_pivots": int(self._pardiso.iparm[22]),
-                   "converged": bool(np.all(np.isfinite(x)))}
-
-
 def make_solver() -> LinearSolver:
-    """One linear solver for a whole continuation run (PARDISO keeping its analysis, else the default)."""
-    try:
-        return PardisoKeepAnalysis()
-    except ImportError:
-        return get_linear_solver(None)
+    """The linear solver of a continuation run: PARDISO at every size when installed (it keeps the analysis of
+    the fixed sparsity pattern, ``solvers.linear``), else the core default."""
+    return get_linear_solver("pardiso" if pardiso_available() else None)
 
 
 # ----------------------------------------------------------------------------- the tape and its loading

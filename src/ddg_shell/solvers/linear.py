@@ -1,31 +1,67 @@
-"""Linear solvers for the reduced Newton system ``K dq = rhs`` behind one interface.
+"""Linear solvers for symmetric systems ``K x = b`` (reduced Hessians): one module, one factorization interface.
 
-``LinearSolver.solve(K, rhs)`` returns ``(dq, info)`` where ``info`` is a dict
-with at least ``"residual"`` (relative residual ``|K dq - rhs| / |rhs|``) and,
-where the factorization tells, ``"negative_pivots"`` (the number of negative
-eigenvalues of K by Sylvester's law of inertia).
+Factorizations
+--------------
+``factorize(K, backend, shift=sigma)`` factors ``A = K - sigma I`` ((n, n)
+symmetric sparse) and returns a ``Factor``: ``solve(b)`` for b (n,) or (n, r),
+``inertia`` (``Inertia(positive, negative, zero)`` of A by Sylvester's law,
+None where the factorization does not tell), ``method`` (the backend) and
+``analysis_reused``.  Shift-invert (eigen-solves) is ``factorize(K, shift=sigma)``
+and ``solve``.  Backends:
 
-* ``DirectSolver`` (default): SciPy SuperLU with a symmetric fill-reducing
-  ordering (minimum degree on A^T + A) and diagonal pivoting preferred, so
-  that when no off-diagonal pivot was needed the signs of U's diagonal give
-  K's inertia.  Works for indefinite K.
-* ``PardisoSolver``: Intel MKL PARDISO through ``pypardiso`` (extra ``[fast]``),
-  symmetric-indefinite factorization (``mtype = -2``) of the upper triangle,
-  2-5x faster than SuperLU on shell Hessians of ~40k DOFs (measured in
-  ``benchmarks/``); it reports the inertia (``iparm[22]``).  ``AutoSolver``
-  (the default) uses it above 10k DOFs when installed, SuperLU below.
-* ``AMGCGSolver``: pyamg smoothed-aggregation preconditioned CG for large SPD
-  systems (optional dependency ``pyamg``).  CG needs SPD matrices; for an
-  indefinite K it reports failure (``info["converged"] = False``) and the
-  Newton solver falls back to its shifted system.
+* ``"pardiso"``: MKL PARDISO, real symmetric indefinite (``mtype = -2``,
+  Bunch-Kaufman pivoting) on the upper triangle, through ``PardisoHandle``:
+  the only code that calls ``pypardiso``.  Always reports the inertia.
+* ``"superlu"``: SciPy SuperLU (always installed) with a symmetric
+  fill-reducing ordering (minimum degree on A^T + A) and diagonal pivoting
+  preferred; when no off-diagonal pivot was needed the signs of U's diagonal
+  are the inertia, else ``inertia`` is None.
+* ``"superlu-unpivoted"``: SuperLU without pivoting; its inertia is reported
+  only when every pivot is positive (then it is a Cholesky factorization and
+  A is positive definite: ``Inertia(n, 0, 0)``), else None.
 
-Measured and rejected: CG preconditioned by the previous Newton iteration's
-factorization (a frozen factor).  On the 12k-vertex cantilever a PARDISO
-solve with a stored factor costs about a third of a factorization and CG
-needed 9-25 iterations per Newton step: 6x slower than refactoring.
+Symbolic-analysis reuse
+-----------------------
+The sparsity pattern of a reduced Hessian is fixed for a problem, so the
+fill-reducing ordering and symbolic factorization (PARDISO phase 11, ~30 % of
+a factorization at 40k DOFs) are done once per pattern and only the numeric
+factorization (phase 22) per matrix.  ``PardisoSolver`` keeps the analyses of
+its last ``max_patterns`` patterns (an LRU keyed by a hash of the upper
+triangle's ``indptr`` / ``indices``): a matrix of another pattern is analysed
+afresh, never factored with a wrong analysis.  ``get_linear_solver(None)``
+(what ``solve``, ``continuation``, NEB refinement, the chapter-3 sweeps, the
+eigen-solves and the chapter-5 adjoints use by default) returns one shared
+solver per thread, so the analysis carries across continuation steps, NEB
+images and topology-optimization evaluations.  A numeric factor lives until
+its ``Factor`` is released (``LinearSolver.solve`` releases it at once) or
+until the handle factors another matrix; a stale ``Factor`` refuses to solve.
+SuperLU has no separate analysis in SciPy; reusing its ordering (a
+pre-permuted matrix factored in natural order) was measured to save nothing
+(0.40 + 0.04 s against 0.42 s at 36k DOFs), so it refactors from scratch.
+
+``LinearSolver.solve(K, rhs) -> (x, info)`` is the Newton interface:
+factorize, solve, up to ``refine`` steps of iterative refinement, release;
+``info`` has ``"residual"`` (``|K x - rhs| / |rhs|``), ``"converged"``,
+``"analysis_reused"`` and, where known, ``"negative_pivots"`` (the number of
+negative eigenvalues).  ``AMGCGSolver`` (pyamg smoothed aggregation + CG,
+extra ``[amg]``) is iterative: ``solve`` only, no factor, no inertia.
+
+Measured (``benchmarks/bench_linear.py``, README "Performance"): PARDISO is
+the default above 10k DOFs; of the no-MKL options, qdldl (LDL^T, no
+supernodes) is 1.7-2.6x slower than SuperLU and cholespy (CHOLMOD) 3.2x
+slower on the cantilever and 1-1.4x faster on the plate and the cylinder,
+against PARDISO's 3-5x there, so neither replaces it.  Rejected: the last
+Newton step's factor as a CG preconditioner (measured in
+``benchmarks/bench_reuse.py``).
 """
 
 from __future__ import annotations
+
+import hashlib
+import logging
+import threading
+from collections import OrderedDict
+from typing import Callable, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -33,14 +69,155 @@ import scipy.sparse.linalg as spla
 
 from ..errors import optional_import
 
+_log = logging.getLogger(__name__)
 
-class LinearSolver:
-    """Interface: ``solve(K, rhs) -> (x, info)``."""
 
-    name = "abstract"
+class Inertia(NamedTuple):
+    """Numbers of positive, negative and zero eigenvalues of a symmetric matrix (Sylvester's law of inertia)."""
 
-    def solve(self, K: sp.spmatrix, rhs: np.ndarray):
-        raise NotImplementedError
+    positive: int
+    negative: int
+    zero: int
+
+
+class Factor:
+    """A factorization of the symmetric matrix ``A = K - shift I`` (n, n).
+
+    Attributes
+    ----------
+    n : order of A.
+    method : the backend, ``"pardiso"``, ``"superlu"`` or ``"superlu-unpivoted"``.
+    shift : sigma (units of K).
+    inertia : ``Inertia`` of A, or None where the factorization does not tell.
+    analysis_reused : whether the symbolic analysis of an earlier matrix of the same pattern was reused.
+
+    ``solve(b)``: ``A^-1 b`` for b (n,) or (n, r); ``release()`` frees the
+    numeric factor at once (else it goes with the object, or when its PARDISO
+    handle factors another matrix, after which ``solve`` raises).
+    """
+
+    def __init__(self, n: int, method: str, shift: float, inertia: Inertia | None, solve: Callable,
+                 analysis_reused: bool = False, release: Callable | None = None):
+        self.n, self.method, self.shift, self.inertia = n, method, shift, inertia
+        self.analysis_reused = analysis_reused
+        self._solve, self._release = solve, release
+
+    def solve(self, b) -> np.ndarray:
+        if self._solve is None:
+            raise RuntimeError(f"this {self.method} factor was released; factorize the matrix again")
+        return self._solve(np.asarray(b, dtype=np.float64))
+
+    def release(self) -> None:
+        if self._release is not None:
+            self._release()
+        self._solve = self._release = None
+
+    def __del__(self):
+        try:
+            self.release()
+        except Exception:  # interpreter shutdown: MKL may already be gone
+            pass
+
+
+def pattern_key(A: sp.spmatrix) -> str:
+    """Hash of the sparsity pattern of the compressed matrix A (shape, ``indptr``, ``indices``; values ignored)."""
+    h = hashlib.blake2b(digest_size=16)
+    for part in (np.asarray(A.shape), A.indptr, A.indices):
+        h.update(np.ascontiguousarray(part, dtype=np.int64).tobytes())
+    return h.hexdigest()
+
+
+def _shifted(K, shift: float) -> sp.spmatrix:
+    """``K - shift I`` (K itself for shift 0)."""
+    return K - shift * sp.identity(K.shape[0], format="csr") if shift else K
+
+
+def _symmetric_upper(K, shift: float) -> sp.csr_matrix:
+    """Upper triangle (CSR, sorted indices, float64) of ``K - shift I``, as PARDISO's ``mtype = -2`` reads it."""
+    upper = sp.triu(sp.csr_matrix(_shifted(K, shift), dtype=np.float64), format="csr")
+    upper.sort_indices()
+    return upper
+
+
+class PardisoHandle:
+    """One MKL PARDISO instance: the symbolic analysis of one sparsity pattern and the numeric factor of one matrix.
+
+    Real symmetric indefinite (``mtype = -2``, Bunch-Kaufman pivoting with
+    PARDISO's default pivot perturbation), upper triangle.  ``factor(upper,
+    key)`` reuses the analysis when ``key`` (``pattern_key(upper)``) is the
+    analysed pattern's and redoes it otherwise.  ``library`` is a
+    ``pypardiso.PyPardisoSolver`` used only for its MKL entry point (creating one
+    searches the file system for MKL, 0.5 s), so several handles can share it;
+    each handle has its own PARDISO memory pointer ``pt`` and ``iparm``.
+    """
+
+    def __init__(self, library):
+        self._library = library
+        self._pt = np.zeros_like(library.pt)
+        self._iparm = np.zeros_like(library.iparm)
+        self.pattern: str | None = None  # key of the analysed pattern
+        self.analyses = 0  # number of symbolic analyses done
+        self._generation = 0  # increases with every numeric factor and release; a Factor knows its own
+        self._holds_factor = False
+
+    def _call(self, phase: int, A: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+        lib = self._library
+        lib.pt, lib.iparm = self._pt, self._iparm
+        lib.set_phase(phase)
+        return lib._call_pardiso(A, b)
+
+    def factor(self, upper: sp.csr_matrix, key: str, shift: float = 0.0) -> Factor:
+        """Numeric factorization of the (n, n) upper triangle ``upper`` (its analysis reused if ``key`` matches)."""
+        n = upper.shape[0]
+        self._library.pt, self._library.iparm = self._pt, self._iparm
+        self._library._check_A(upper)  # square, float64, sorted, no empty row (PARDISO would crash on one)
+        reused = key == self.pattern
+        if not reused:
+            self.release()
+            self._call(11, upper, np.zeros(n))
+            self.pattern = key
+            self.analyses += 1
+        self._call(22, upper, np.zeros(n))
+        self._generation += 1
+        self._holds_factor = True
+        generation = self._generation
+        positive, negative = int(self._iparm[21]), int(self._iparm[22])
+
+        def solve(b):
+            if generation != self._generation:
+                raise RuntimeError("stale PARDISO factor: its handle has factored another matrix since")
+            return self._call(33, upper, np.asfortranarray(b))
+
+        return Factor(n, "pardiso", shift, Inertia(positive, negative, n - positive - negative), solve, reused,
+                      release=lambda: self.release_factor(generation))
+
+    def release_factor(self, generation: int | None = None) -> None:
+        """Free the numeric factor (PARDISO phase 0), keeping the analysis; only if it is ``generation``'s."""
+        if self._holds_factor and generation in (None, self._generation):
+            self._call(0, sp.csr_matrix((0, 0)), np.zeros(0))
+            self._holds_factor = False
+            self._generation += 1
+
+    def release(self) -> None:
+        """Free all of this handle's PARDISO memory (factor and analysis, phase -1)."""
+        if self.pattern is not None:
+            self._call(-1, sp.csr_matrix((0, 0)), np.zeros(0))
+            self.pattern, self._holds_factor = None, False
+            self._generation += 1
+
+
+def _superlu(K, shift: float, pivoting: bool = True) -> Factor:
+    """SuperLU factor of ``K - shift I`` (see the module docstring); RuntimeError when exactly singular."""
+    A = sp.csc_matrix(_shifted(K, shift), dtype=np.float64)
+    lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01 if pivoting else 0.0,
+                   options={"SymmetricMode": True})
+    inertia = None
+    if np.array_equal(lu.perm_r, lu.perm_c):  # no off-diagonal pivot: LDL^T in disguise
+        d = lu.U.diagonal()
+        counts = Inertia(int(np.count_nonzero(d > 0)), int(np.count_nonzero(d < 0)), int(np.count_nonzero(d == 0)))
+        if pivoting or (counts.positive == A.shape[0] and np.all(np.isfinite(d))):
+            inertia = counts
+    return Factor(A.shape[0], "superlu" if pivoting else "superlu-unpivoted", shift, inertia, lu.solve)
 
 
 def _relative_residual(K, x, rhs) -> float:
@@ -48,8 +225,46 @@ def _relative_residual(K, x, rhs) -> float:
     return float(np.linalg.norm(K @ x - rhs) / nr) if nr > 0 else 0.0
 
 
+class LinearSolver:
+    """Interface: ``factorize(K, shift) -> Factor`` and Newton's ``solve(K, rhs) -> (x, info)``.
+
+    ``solve`` factors K, solves, applies up to ``refine`` steps of iterative
+    refinement while the relative residual exceeds ``refine_tol``, and releases
+    the factor.
+    """
+
+    name = "abstract"
+    refine = 2
+    refine_tol = 1e-10
+
+    def factorize(self, K: sp.spmatrix, shift: float = 0.0) -> Factor:
+        raise NotImplementedError(f"the {self.name} solver has no factorization")
+
+    def solve(self, K: sp.spmatrix, rhs: np.ndarray):
+        info = {"solver": self.name}
+        try:
+            f = self.factorize(K)
+        except RuntimeError as err:  # exactly singular (SuperLU)
+            info.update(converged=False, error=str(err), residual=np.inf)
+            return np.full_like(rhs, np.nan), info
+        try:
+            x = f.solve(rhs)
+            res = _relative_residual(K, x, rhs)
+            for _ in range(self.refine):
+                if not res > self.refine_tol:
+                    break
+                x = x + f.solve(rhs - K @ x)
+                res = _relative_residual(K, x, rhs)
+        finally:
+            f.release()
+        info.update(residual=res, converged=bool(np.all(np.isfinite(x))), analysis_reused=f.analysis_reused)
+        if f.inertia is not None:
+            info["negative_pivots"] = f.inertia.negative
+        return x, info
+
+
 class DirectSolver(LinearSolver):
-    """SciPy SuperLU (always available).  ``refine`` steps of iterative refinement if the residual is poor."""
+    """SciPy SuperLU (always available), diagonal pivoting preferred (inertia when no off-diagonal pivot)."""
 
     name = "superlu"
 
@@ -57,78 +272,57 @@ class DirectSolver(LinearSolver):
         self.refine = refine
         self.refine_tol = refine_tol
 
-    def factorize(self, K):
-        return spla.splu(
-            sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
-            options={"SymmetricMode": True},
-        )
-
-    def solve(self, K, rhs):
-        info = {"solver": self.name}
-        try:
-            lu = self.factorize(K)
-        except RuntimeError as err:  # exactly singular
-            info.update(converged=False, error=str(err), residual=np.inf)
-            return np.full_like(rhs, np.nan), info
-        x = lu.solve(rhs)
-        res = _relative_residual(K, x, rhs)
-        for _ in range(self.refine):
-            if not res > self.refine_tol:
-                break
-            x = x + lu.solve(rhs - K @ x)
-            res = _relative_residual(K, x, rhs)
-        info["residual"] = res
-        info["converged"] = bool(np.all(np.isfinite(x)))
-        if np.array_equal(lu.perm_r, lu.perm_c):
-            info["negative_pivots"] = int(np.count_nonzero(lu.U.diagonal() < 0))
-        return x, info
+    def factorize(self, K, shift: float = 0.0) -> Factor:
+        return _superlu(K, shift)
 
 
 class PardisoSolver(LinearSolver):
-    """MKL PARDISO, real symmetric indefinite (Bunch-Kaufman pivoting), with iterative refinement.
+    """MKL PARDISO (symmetric indefinite, inertia always), keeping the analyses of the last ``max_patterns`` patterns.
 
-    The symbolic analysis (fill-reducing ordering) is kept while the sparsity
-    pattern of the matrix stays the same, as it does between Newton
-    iterations: a repeat call runs only the numerical factorization and the
-    solve (PARDISO phase 23 instead of 13; at 36k DOFs this saves the
-    analysis, about 35 % of a solve).  The factor is held until the pattern
-    changes or the solver is released (``release``, or garbage collection).
+    ``release()`` frees every analysis and factor.  A pickled solver (e.g.
+    sent to a Dask worker) arrives without its PARDISO memory.
     """
 
     name = "pardiso"
 
-    def __init__(self):
-        pypardiso = optional_import("pypardiso", "fast", "the PARDISO linear solver (linear_solver=\"pardiso\")")
-        self._solver = pypardiso.PyPardisoSolver(mtype=-2)
-        self._solver.set_statistical_info_off()
-        self._pattern = None  # (indptr, indices) of the analysed upper triangle
+    def __init__(self, max_patterns: int = 4):
+        self._library = _import_pypardiso().PyPardisoSolver(mtype=-2)
+        self._library.set_statistical_info_off()
+        self.max_patterns = max_patterns
+        self._handles: OrderedDict[str, PardisoHandle] = OrderedDict()
 
-    def solve(self, K, rhs):
-        upper = sp.triu(sp.csr_matrix(K), format="csr")
-        upper.sort_indices()
-        same = self._pattern is not None and np.array_equal(upper.indptr, self._pattern[0]) and \
-            np.array_equal(upper.indices, self._pattern[1])
-        self._solver._check_A(upper)
-        self._solver.set_phase(23 if same else 13)
-        b = np.asfortranarray(np.asarray(rhs, dtype=np.float64))
-        x = np.ascontiguousarray(self._solver._call_pardiso(upper, b))
-        self._pattern = (upper.indptr.copy(), upper.indices.copy())
-        info = {"solver": self.name, "residual": _relative_residual(K, x, rhs),
-                "negative_pivots": int(self._solver.iparm[22]),
-                "converged": bool(np.all(np.isfinite(x))), "analysis_reused": same}
-        return x, info
+    def factorize(self, K, shift: float = 0.0) -> Factor:
+        upper = _symmetric_upper(K, shift)
+        key = pattern_key(upper)
+        handle = self._handles.pop(key, None)
+        if handle is None:
+            handle = PardisoHandle(self._library)
+            while len(self._handles) >= self.max_patterns:
+                self._handles.popitem(last=False)[1].release()
+        self._handles[key] = handle  # most recently used last
+        return handle.factor(upper, key, shift)
 
     def release(self) -> None:
-        """Free PARDISO's memory (factor and analysis); the next solve starts afresh."""
-        if self._pattern is not None:
-            self._solver.free_memory(everything=True)
-            self._pattern = None
+        """Free PARDISO's memory (factors and analyses); the next factorization analyses afresh."""
+        while self._handles:
+            self._handles.popitem()[1].release()
 
     def __del__(self):
         try:
             self.release()
         except Exception:  # interpreter shutdown: MKL may already be gone
             pass
+
+    def __getstate__(self):
+        return {"max_patterns": self.max_patterns}
+
+    def __setstate__(self, state):
+        self.__init__(**state)
+
+
+def _import_pypardiso():
+    """The ``pypardiso`` module, or MissingExtraError naming the ``[fast]`` extra."""
+    return optional_import("pypardiso", "fast", "the PARDISO linear solver (linear_solver=\"pardiso\")")
 
 
 def pardiso_available() -> bool:
@@ -140,12 +334,12 @@ def pardiso_available() -> bool:
 
 
 class AMGCGSolver(LinearSolver):
-    """CG preconditioned by pyamg smoothed aggregation, with rigid-body-like near-null space.
+    """CG preconditioned by pyamg smoothed aggregation, with the translations as near-null space.
 
     Parameters
     ----------
     tol : relative residual target.
-    maxiter : CG iteration cap.
+    maxiter : CG iteration cap; ``info["error"]`` says "no convergence in <maxiter> iterations" when reached.
     """
 
     name = "amg-cg"
@@ -165,53 +359,85 @@ class AMGCGSolver(LinearSolver):
         x, flag = spla.cg(K, rhs, rtol=self.tol, maxiter=self.maxiter, M=ml.aspreconditioner(),
                           callback=lambda xk: residuals.append(1))
         res = _relative_residual(K, x, rhs)
-        return x, {"solver": self.name, "residual": res, "iterations": len(residuals),
-                   "converged": flag == 0 and bool(np.all(np.isfinite(x)))}
+        info = {"solver": self.name, "residual": res, "iterations": len(residuals),
+                "converged": flag == 0 and bool(np.all(np.isfinite(x)))}
+        if flag > 0:
+            info["error"] = f"no convergence in {self.maxiter} iterations"
+        return x, info
 
 
 class AutoSolver(LinearSolver):
-    """SuperLU below ``threshold`` unknowns, PARDISO above (when installed).
+    """SuperLU below ``threshold`` unknowns, PARDISO above (when installed; else a one-time note and SuperLU).
 
-    Measured on this 2-core machine (benchmarks/bench_linear.py, loaded by
-    other jobs): at ~10k DOFs SuperLU and PARDISO are within 2x of each other
-    either way (cantilever 0.36 vs 0.57 s, plate 0.78 vs 0.37 s) and PARDISO's
-    threads cost the most when the cores are oversubscribed (5x slower than
-    SuperLU on 2.5k DOFs); at ~40k DOFs PARDISO is 1.7x (cantilever), 3.5x
-    (plate) and 5.3x (pinched cylinder) faster.  pyamg-CG is 10-100x slower on
-    these thin-shell Hessians (hundreds of iterations) and is never the default.
+    Measured on this 2-core machine (``benchmarks/bench_linear.py``): at ~10k
+    DOFs SuperLU and PARDISO are within 2x of each other either way and
+    PARDISO's threads cost the most when the cores are oversubscribed; at ~40k
+    DOFs PARDISO is 1.1x (cantilever), 2.7x (plate) and 3.7x (pinched
+    cylinder) faster, and more above.  pyamg-CG needs hundreds of iterations
+    on thin-shell Hessians and is never the default.
     """
 
     name = "auto"
+    _noted = False  # the missing-PARDISO note is given once per process
 
     def __init__(self, threshold: int = 10000):
         self.threshold = threshold
         self._direct = DirectSolver()
-        self._pardiso = None
+
+    def _backend(self, n: int) -> LinearSolver:
+        if n < self.threshold:
+            return self._direct
+        if pardiso_available():
+            return get_linear_solver("pardiso")
+        if not AutoSolver._noted:
+            AutoSolver._noted = True
+            _log.warning("pypardiso (MKL PARDISO) is not installed: systems of %d+ unknowns use SciPy SuperLU, "
+                         "measured 3-5x slower on shell Hessians of 40k-150k DOFs (README, Performance); "
+                         "pip install \"ddg_shell[fast]\" where MKL wheels exist (x86-64 Linux and Windows)",
+                         self.threshold)
+        return self._direct
+
+    def factorize(self, K, shift: float = 0.0) -> Factor:
+        return self._backend(K.shape[0]).factorize(K, shift)
 
     def solve(self, K, rhs):
-        if K.shape[0] < self.threshold or not pardiso_available():
-            return self._direct.solve(K, rhs)
-        if self._pardiso is None:
-            self._pardiso = PardisoSolver()
-        return self._pardiso.solve(K, rhs)
+        return self._backend(K.shape[0]).solve(K, rhs)
+
+
+_SHARED = threading.local()  # per thread: {name: solver} of get_linear_solver's shared instances
 
 
 def get_linear_solver(solver=None) -> LinearSolver:
     """Pick a backend.
 
-    ``None``/"auto": SuperLU for small systems, PARDISO above 10k DOFs when ``pypardiso``
-    is installed (``AutoSolver``);
-    "direct"/"superlu": SuperLU; "pardiso"; "amg"/"amg-cg": pyamg CG; or a LinearSolver instance.
+    ``None``/"auto": SuperLU for small systems, PARDISO above 10k DOFs when
+    ``pypardiso`` is installed (``AutoSolver``); "direct"/"superlu": SuperLU;
+    "pardiso"; "amg"/"amg-cg": pyamg CG; or a LinearSolver instance (returned
+    as is).  By name, one instance per thread is shared by every caller, so the
+    PARDISO analyses it keeps serve all solves of a pattern.
     """
     if isinstance(solver, LinearSolver):
         return solver
-    if solver in (None, "auto"):
-        return AutoSolver()
-    if solver in ("direct", "superlu"):
-        return DirectSolver()
-    if solver == "pardiso":
-        return PardisoSolver()
-    if solver in ("amg", "amg-cg"):
-        return AMGCGSolver()
-    raise ValueError(f"unknown linear solver {solver!r}; use 'auto', 'superlu', 'pardiso', 'amg' "
-                     "or a LinearSolver")
+    makers = {"auto": AutoSolver, "superlu": DirectSolver, "pardiso": PardisoSolver, "amg-cg": AMGCGSolver}
+    name = {None: "auto", "direct": "superlu", "amg": "amg-cg"}.get(solver, solver)
+    if not isinstance(name, str) or name not in makers:
+        raise ValueError(f"unknown linear solver {solver!r}; use 'auto', 'superlu', 'pardiso', 'amg' "
+                         "or a LinearSolver")
+    shared = _SHARED.__dict__
+    if name == "pardiso":
+        _import_pypardiso()  # every time: a shared instance must not hide that pypardiso has gone
+    if name not in shared:
+        shared[name] = makers[name]()
+    return shared[name]
+
+
+def factorize(K: sp.spmatrix, backend=None, *, shift: float = 0.0) -> Factor:
+    """Factor of ``K - shift I`` (K (n, n) symmetric sparse) by ``backend``.
+
+    ``backend``: None/"auto" (as ``get_linear_solver``), "pardiso", "superlu",
+    "superlu-unpivoted" or a LinearSolver.  RuntimeError when SuperLU finds the
+    matrix exactly singular.
+    """
+    if backend == "superlu-unpivoted":
+        return _superlu(K, shift, pivoting=False)
+    return get_linear_solver(backend).factorize(K, shift)

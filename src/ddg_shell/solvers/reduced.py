@@ -25,7 +25,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..constraints import ConstraintMap
-from .linear import DirectSolver, pardiso_available
+from .linear import Factor, factorize, pardiso_available
 
 
 class ReducedProblem:
@@ -80,7 +80,6 @@ DENSE_LIMIT = 1500   # dense eigh at or below this size
 LDL_LIMIT = 4000     # dense Bunch-Kaufman LDL^T count when no sparse factorization reports the inertia
 ZERO_SHIFT = 1e-9    # default first shift and zero threshold, relative to the mean |diagonal|
 SHIFT_GROWTH = 8.0   # factor by which a shift that is not below the spectrum is pushed down
-_PARDISO = None      # one MKL PARDISO handle for the shifted factorizations (creating one searches for MKL)
 
 
 @dataclass
@@ -119,56 +118,39 @@ class _ShiftedFactor:
 
     ``solve(b)``: ``(K - sigma I)^-1 b`` for b (n,) or (n, r) (on the complement
     of a deflated subspace: the inverse of the restricted operator, 0 on the subspace).
+    ``factor``: the ``linear.Factor`` behind it (released when the spectrum is done).
     """
 
     sigma: float
     solve: Callable
     below: int
     method: str
+    factor: Factor
 
 
-def _pardiso_factor(K: sp.csr_matrix, sigma: float) -> _ShiftedFactor:
-    """``K - sigma I`` by PARDISO (Bunch-Kaufman LDL^T): its inertia always counts the eigenvalues below sigma."""
-    import pypardiso
-
-    global _PARDISO
-    if _PARDISO is None:
-        _PARDISO = pypardiso.PyPardisoSolver(mtype=-2)
-        _PARDISO.set_statistical_info_off()
-    solver = _PARDISO
-    shifted = sp.triu(K - sigma * sp.identity(K.shape[0], format="csr"), format="csr")
-    shifted.sort_indices()
-    solver.factorize(shifted)
-    return _ShiftedFactor(sigma, lambda b: solver.solve(shifted, np.asarray(b, dtype=np.float64)),
-                          int(solver.get_iparm(23)), "PARDISO inertia")
+# the certificate each factorization gives: PARDISO (Bunch-Kaufman LDL^T) always counts the eigenvalues below
+# sigma; SuperLU with diagonal pivoting preferred does when it needed no off-diagonal pivot; unpivoted SuperLU
+# with positive pivots is a Cholesky factorization, so sigma is a lower bound of the spectrum (Cholesky's
+# backward error is small relative to ``sqrt(a_ii a_jj)`` whatever the pivots, so the test is reliable)
+CERTIFICATES = {"pardiso": "PARDISO inertia", "superlu": "SuperLU inertia",
+                "superlu-unpivoted": "SuperLU Cholesky lower bound"}
 
 
-def _superlu_factor(K: sp.csr_matrix, sigma: float) -> _ShiftedFactor | None:
-    """``K - sigma I`` by SuperLU; None when it certifies nothing.
+def _certifying_factor(K: sp.csr_matrix, sigma: float, backend: str) -> _ShiftedFactor | None:
+    """``K - sigma I`` factored by the first of the backend's factorizations that reports its inertia; None if none.
 
-    First with diagonal pivoting preferred (threshold 0.01): without an
-    off-diagonal pivot the signs of U's diagonal are the inertia ("SuperLU
-    inertia").  Otherwise unpivoted (threshold 0, symmetric ordering): if every
-    pivot is positive this is a Cholesky factorization, so ``K - sigma I`` is
-    positive definite and sigma a lower bound of the spectrum ("SuperLU
-    Cholesky lower bound"; Cholesky's backward error is small relative to ``sqrt(a_ii a_jj)``
-    whatever the pivots, so the test is reliable).  An indefinite matrix that
-    needs off-diagonal pivots certifies nothing.
+    PARDISO; or SuperLU, then (when it pivoted off the diagonal or found the
+    matrix singular) unpivoted SuperLU.  An indefinite matrix that needs
+    off-diagonal pivots certifies nothing without PARDISO.
     """
-    A = sp.csc_matrix(K - sigma * sp.identity(K.shape[0], format="csr"))
-    try:
-        lu = DirectSolver().factorize(A)
-        if np.array_equal(lu.perm_r, lu.perm_c):
-            return _ShiftedFactor(sigma, lu.solve, int(np.count_nonzero(lu.U.diagonal() < 0)), "SuperLU inertia")
-    except RuntimeError:  # exactly singular at this shift
-        pass
-    try:
-        chol = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    except RuntimeError:
-        return None
-    pivots = chol.U.diagonal()
-    if np.array_equal(chol.perm_r, chol.perm_c) and np.all(np.isfinite(pivots)) and np.all(pivots > 0):
-        return _ShiftedFactor(sigma, chol.solve, 0, "SuperLU Cholesky lower bound")
+    for method in ("pardiso",) if backend == "pardiso" else ("superlu", "superlu-unpivoted"):
+        try:
+            f = factorize(K, method, shift=sigma)
+        except RuntimeError:  # exactly singular at this shift
+            continue
+        if f.inertia is not None:
+            return _ShiftedFactor(sigma, f.solve, f.inertia.negative, CERTIFICATES[method], f)
+        f.release()
     return None
 
 
@@ -184,6 +166,7 @@ def _deflated(f: _ShiftedFactor, D: np.ndarray) -> _ShiftedFactor | None:
     S = 0.5 * (D.T @ Z + Z.T @ D)
     s = np.linalg.eigvalsh(S)
     if np.min(np.abs(s)) <= 1e-12 * np.max(np.abs(s)):
+        f.factor.release()
         return None
     S_inv = np.linalg.inv(S)
 
@@ -191,7 +174,7 @@ def _deflated(f: _ShiftedFactor, D: np.ndarray) -> _ShiftedFactor | None:
         y = np.asarray(f.solve(b - D @ (D.T @ b))).reshape(np.shape(b))
         return y - Z @ (S_inv @ (D.T @ y))
 
-    return _ShiftedFactor(f.sigma, solve, f.below + int(np.count_nonzero(s > 0)) - D.shape[1], f.method)
+    return _ShiftedFactor(f.sigma, solve, f.below + int(np.count_nonzero(s > 0)) - D.shape[1], f.method, f.factor)
 
 
 def _shift_invert(f: _ShiftedFactor, n: int, k: int, tol: float, D: np.ndarray | None):
@@ -270,7 +253,7 @@ def _bottom_estimate(K: sp.csr_matrix) -> float | None:
 
 def _factor_at(K, sigma: float, backend: str, D) -> _ShiftedFactor | None:
     """A certifying factorization of ``K - sigma I`` (deflated when D is given), or None."""
-    f = _pardiso_factor(K, sigma) if backend == "pardiso" else _superlu_factor(K, sigma)
+    f = _certifying_factor(K, sigma, backend)
     if f is None or D is None:
         return f
     return _deflated(f, D)
@@ -336,7 +319,7 @@ def lowest_spectrum(K: sp.spmatrix, k: int = 6, *, vectors: bool = False, count:
     radius = np.asarray(abs(K).sum(axis=1)).ravel() - np.abs(K.diagonal())
     floor = float(np.min(K.diagonal() - radius))
     floor = min(floor - 1e-3 * (abs(floor) + scale), zero)  # K - floor I: diagonally dominant, positive diagonal
-    n_negative, certificate, sigma = None, None, zero
+    n_negative, certificate, sigma, f = None, None, zero, None
     try:
         while True:
             f = _factor_at(K, sigma, backend, D)
@@ -362,8 +345,8 @@ def lowest_spectrum(K: sp.spmatrix, k: int = 6, *, vectors: bool = False, count:
                     w, v = _shift_invert(f, n, min(2 * len(w), n - m - 1), tol, D)
                 n_negative, certificate = int(np.count_nonzero(w < zero)), "Lanczos lower bound"
     finally:
-        if backend == "pardiso" and _PARDISO is not None:
-            _PARDISO.free_memory(everything=True)
+        if f is not None:
+            f.factor.release()  # the analysis stays with the shared solver for the next matrix of this pattern
     return Spectrum(w[:k], v[:, :k] if vectors else None, n_negative, zero, certificate or f.method, sigma, m)
 
 

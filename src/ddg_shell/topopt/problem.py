@@ -100,7 +100,8 @@ class TwoStateProblem:
         self.fold_step = math.radians(fold_step_deg)
         self.newton = dict(max_iter=25, linear_solver=get_linear_solver(None))
         self.newton.update(newton or {})
-        self.linear = get_linear_solver(None)
+        # the adjoints' solver: the forward solves' one, so the analyses of both states' patterns are reused
+        self.linear = get_linear_solver(self.newton.get("linear_solver"))
         self.verbose = verbose
         n = boom.mesh.n_vertices
         self.cmap1 = ConstraintMap(n, boom.deployed_constraints)
