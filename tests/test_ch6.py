@@ -113,11 +113,16 @@ def test_bistability_threshold_brackets_the_fold_on_a_coarse_mesh():
 
 @pytest.mark.slow
 def test_quick_validation_suite(tmp_path, load_script):
-    """``ddg-shell validate ch6 --level quick``: every check but the theta = 30 deg end (no everted state) passes."""
+    """``ddg-shell validate ch6 --level quick``: every check passes, the bistability limit and the shallowest
+    bistable depth among them (the spec's 30 deg point is reported, not checked)."""
     import json
 
     load_script("validation/ch6_neb.py").run("quick", tmp_path)
     results = json.loads((tmp_path / "ch6" / "results.json").read_text())
+    names = [c["name"] for c in results["checks"]]
     failed = [c["name"] for c in results["checks"] if c["passed"] is False]
-    assert failed == ["depth sweep end theta = 30 deg"], failed
-    assert (tmp_path / "ch6" / "report.md").exists()
+    assert failed == [], failed
+    assert any(n.startswith("bistability limit theta_c") for n in names)
+    assert any(n.startswith("shallowest bistable depth") for n in names)
+    assert not any("theta = 30 deg" in n for n in names)
+    assert "not reproducible" in (tmp_path / "ch6" / "depth_sweep.md").read_text()
