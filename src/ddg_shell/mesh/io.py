@@ -83,7 +83,9 @@ def read_meshio(path):
     Wavefront .obj (no counts in the format), a file that does not end with a
     line break or whose vertices are not all used by a face are refused.
     Files written by `write_mesh` as .obj carry their counts in a comment,
-    which is checked.
+    which is checked.  Files that meshio's readers would loop on forever are
+    refused before reading (`_header_problem`); a ``.msh`` is read as gmsh
+    when it starts with ``$MeshFormat``, else as ANSYS/Fluent.
     """
     import contextlib
     import io
