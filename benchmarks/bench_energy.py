@@ -6,9 +6,12 @@ Usage: python benchmarks/bench_energy.py [--sizes 2000 20000 200000] [--law moon
 Prints CPU seconds and microseconds per face (best of repeats) and the peak
 resident memory of the process (the sizes run in increasing order) on a curved,
 randomly perturbed cylindrical patch, the first Hessian call (which builds
-the sparsity pattern) separately from repeat calls, and the ratio to a
-single-threaded C++ implementation of the same formulation on this machine
-(0.13 / 1.0 / 23 us per face at 20k faces, from the issue).
+the sparsity pattern) separately from repeat calls, and the ratio to an
+external measurement of the C++ library libshell (evouga/libshell commit
+6072d9e, g++ -O3 -march=native, one thread, this machine, 200k faces, issue 20):
+0.20 / 0.75 / 14.8 us per face for E / E+g / E+g+H, plus 7.5 us per face for
+Eigen's ``setFromTriplets`` to get a sparse matrix (ours returns one, so the
+Hessian ratio is given against both).
 
 ``--law NAME`` times a density of ``ddg_shell.shell`` (e.g. a generated one:
 ``mooney_rivlin``) against the built-in Neo-Hookean, alternating, and prints
@@ -33,7 +36,8 @@ import numpy as np
 
 import ddg_shell as ds
 
-CPP_US_PER_FACE = {"energy": 0.13, "energy+grad": 1.0, "energy+grad+hess": 23.0}
+LIBSHELL_US_PER_FACE = {"energy": 0.20, "energy+grad": 0.75, "energy+grad+hess": 14.8}  # external, see above
+LIBSHELL_SPARSE_BUILD_US = 7.5  # setFromTriplets, us per face
 
 
 def best_time(fun, repeats):
@@ -109,7 +113,7 @@ def patch(n, mat):
 
 def main(argv=None):
     parser = argparse.ArgumentParser()
-    parser.add_argument("--sizes", type=int, nargs="+", default=[2000, 20000, 200000])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[20000, 200000, 1000000])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--law", help="a density of ddg_shell.shell to compare with the built-in")
     parser.add_argument("--compare-fused", metavar="REV", help="git revision of the fused kernel to compare with")
@@ -117,7 +121,7 @@ def main(argv=None):
     mat = ds.Material(E=1.0, nu=0.3, thickness=0.01)
     if args.law or args.compare_fused:
         return main_compare(args, mat)
-    print(f"{'faces':>8} {'mode':>18} {'seconds':>9} {'us/face':>8} {'C++ us/face':>11} {'C++/ours':>8}")
+    print(f"{'faces':>8} {'mode':>18} {'seconds':>9} {'us/face':>8} {'libshell':>8} {'libshell/ours':>13}")
     for n in args.sizes:
         mesh, shell, x, F = patch(n, mat)
         t0 = time.process_time()
@@ -125,8 +129,11 @@ def main(argv=None):
         first = time.process_time() - t0
         for name, order in (("energy", 0), ("energy+grad", 1), ("energy+grad+hess", 2)):
             t = best_time(lambda: shell.evaluate(x, order), args.repeats)
-            cpp = CPP_US_PER_FACE[name]
-            print(f"{F:8d} {name:>18} {t:9.4f} {1e6 * t / F:8.3f} {cpp:11.2f} {cpp / (1e6 * t / F):8.2f}")
+            ref, ours = LIBSHELL_US_PER_FACE[name], 1e6 * t / F
+            line = f"{F:8d} {name:>18} {t:9.4f} {ours:8.3f} {ref:8.2f} {ref / ours:13.2f}"
+            if order == 2:
+                line += f"  ({(ref + LIBSHELL_SPARSE_BUILD_US) / ours:.2f} with libshell's sparse build)"
+            print(line)
         print(f"{F:8d} {'first hess call':>18} {first:9.4f} {1e6 * first / F:8.3f}   (includes pattern build)")
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # KiB -> GiB; sizes run in increasing order
         print(f"{F:8d} {'peak memory':>18} {peak:9.2f} GiB (process, so far)")

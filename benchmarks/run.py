@@ -1,16 +1,27 @@
-"""Regression guard: one screen of the key speed figures.
+"""The speed tables of the README, in one run, each with its baseline rerun in the same run.
 
 Usage: python benchmarks/run.py [--quick]
 
---quick (under ~2 minutes): assembly throughput at 20k faces, the linear
-backends on a 10k-DOF cantilever Hessian, and one Newton solve of the spec's
-cantilever at ~3k vertices with its phase split.  Without --quick: the
-sizes of the individual benchmarks' defaults.
+* assembly: microseconds per face for E / E+g / E+g+H at 20k, 200k and 1M
+  faces (``bench_energy``), against libshell's external figures;
+* Newton, the spec's cantilever at 12k, 48k and 190k vertices with the
+  default linear solver (PARDISO above 10k DOFs), seconds per iteration by
+  phase (``bench_newton``); the baseline: the same solves with SuperLU at 12k
+  and 48k vertices (the no-MKL install);
+* the linear backends side by side at 40k and 160k DOFs on the cantilever and
+  the pinched cylinder (``bench_linear``; SuperLU is the baseline in each row).
+
+It states the machine and its load (``os.getloadavg``) before and after:
+timings on a shared machine are only comparable within one run.  The full run
+takes 15-25 minutes on 2 cores and peaks at about 5 GiB (the 190k-vertex
+solve).  ``--quick`` (about 2 minutes): 20k faces, the cantilever at 3.2k vertices,
+a 12k-DOF system.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -19,19 +30,26 @@ import bench_linear
 import bench_newton
 
 
+def load() -> str:
+    return "load average " + " / ".join(f"{v:.1f}" for v in os.getloadavg()) + f" on {os.cpu_count()} cores"
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-    print("\n== assembly")
+    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, {load()}")
+    print("\n== assembly (CPU time per face, best of 3)")
     bench_energy.main(["--sizes", "20000"] if args.quick else [])
+    print("\n== Newton, cantilever, default linear solver")
+    bench_newton.main(["--h", "0.0625"] if args.quick else ["--h", "0.03125", "0.015625", "0.0078125"])
+    print("\n== Newton, cantilever, SuperLU (baseline: the install without MKL)")
+    bench_newton.main(["--h", "0.0625", "--linear-solver", "superlu"] if args.quick else
+                      ["--h", "0.03125", "0.015625", "--linear-solver", "superlu"])
     print("\n== linear solvers")
-    bench_linear.main(["--sizes", "10000", "--cases", "cantilever"] if args.quick else [])
-    print("\n== Newton, cantilever")
-    bench_newton.main(["--h", "0.0625"] if args.quick else [])
-    print(f"\ntotal {time.perf_counter() - t0:.0f} s")
+    bench_linear.main(["--sizes", "12000", "--cases", "cantilever"] if args.quick else [])
+    print(f"\ntotal {time.perf_counter() - t0:.0f} s; {load()}")
 
 
 if __name__ == "__main__":
