@@ -45,3 +45,29 @@ def test_lit_disc_bifurcates_at_the_free_plate_critical_curvature():
         0.1, 0.005, resolution=0.001, until_bifurcation=True)
     assert res.bifurcation is not None and res.bifurcation.resolution <= 0.001
     assert res.bifurcation.intensity == pytest.approx(ref.kappa, rel=0.06)
+
+
+def test_cap_reference_tends_to_the_plate_as_its_curvature_vanishes():
+    """The shallow-cap Ritz energy at k0 -> 0 is the free plate's: I_c(k0) is continuous at 0."""
+    plate = pr.critical_curvature(0.49, T, degree=4)
+    for k0 in (1e-3 * CAP, 1e-2 * CAP):
+        cap = pr.critical_curvature(0.49, T, degree=4, cap_curvature=k0)
+        # the closed form's k0-dependence, kappa_cr(k0) - kappa_cr(0), bounds the change (quadratic in k0)
+        shift = abs(pr.uniform_curvature_critical(0.49, T, cap_curvature=k0) - plate.uniform_curvature)
+        assert abs(cap.kappa - plate.kappa) <= 3.0 * shift + 1e-4 * plate.kappa
+
+
+def test_cap_reference_converges_with_the_basis_degree():
+    """Spherical cap of Table 3.1 (k0 = 1/10.025, nu = 0.49): degree 2 (closed form) 0.03479, 4: 0.04213,
+    6: 0.04370 (8: 0.04357, 10: 0.04360); odd degrees add no even-parity modes.  The change falls
+    fivefold from 2->4 to 4->6; the cap needs more stiffness than the flat disc (3.1x at degree 6)."""
+    k = [pr.critical_curvature(0.49, T, degree=d, cap_curvature=CAP).kappa for d in (2, 4, 6)]
+    assert k == pytest.approx([0.03479, 0.04213, 0.04370], rel=2e-3)
+    assert abs(k[2] - k[1]) < 0.25 * abs(k[1] - k[0])
+    assert k[2] / pr.critical_curvature(0.49, T, degree=6).kappa == pytest.approx(3.13, rel=0.01)
+
+
+@pytest.mark.slow
+def test_cap_reference_degree_six_is_within_half_a_percent_of_degree_ten():
+    k6, k10 = (pr.critical_curvature(0.49, T, degree=d, cap_curvature=CAP).kappa for d in (6, 10))
+    assert k6 == pytest.approx(k10, rel=5e-3)

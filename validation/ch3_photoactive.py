@@ -15,7 +15,9 @@ constants in E r), nu = ``scenes.NU``.
 
 Sections, in order: flat disc under normal light (bifurcation, states,
 energies) -> analytic zero-stretch cylinder -> Table 3.1 (flat disc and
-spherical cap, psi = 0..60) -> nu sensitivity -> angled light (theta and psi
+spherical cap, psi = 0..60; acceptance at the stated film against the FvK Ritz
+reference) -> nu sensitivity -> Table 3.1 calibrate-then-predict (t / R fitted
+on the flat psi = 0 entry, the other nine predicted) -> angled light (theta and psi
 families) -> sunflower hinge -> patterned directors -> shells (cap vs radius
 of curvature, cylindrical shell) -> coupling scheme and tolerance.
 
@@ -26,6 +28,7 @@ state (``sweep``); without it (or with ``DDG_SHELL_RESUME=discard``) every
 sweep is recomputed.
 """
 
+import functools
 import json
 import re
 import time
@@ -36,6 +39,7 @@ import numpy as np
 
 import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text, resume_env
+from ddg_shell.references import calibration
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.active import analytic, plate_reference, scenes, shape, staggered
 from ddg_shell.active import kappa0 as k0
@@ -58,24 +62,26 @@ class Level:
     cap_radii: tuple       # critical intensity vs radius of curvature (film radii)
     rect_angles: tuple     # director angles (deg) of the rectangle
     nu: tuple              # Poisson's ratios of the sensitivity study (besides scenes.NU)
+    h_calib: float         # Table 3.1 calibrate-then-predict runs (fit of t / R and the nine predictions)
 
 
 LEVELS = {
-    "smoke": Level(0.12, 0.12, 0.12, (0,), (30,), (0,), (30,), (20.0,), (0,), (0.3,)),  # for the tests
+    "smoke": Level(0.12, 0.12, 0.12, (0,), (30,), (0,), (30,), (20.0,), (0,), (0.3,), 0.12),  # for the tests
     "quick": Level(0.08, 0.08, 0.08, (0, 90), (15, 30, 60), (0, 90), (30, 60), (5.0, 20.0), (0, 45, 90),
-                   (0.0, 0.3)),
+                   (0.0, 0.3), 0.08),
     "full": Level(0.0171, 0.04, 0.04, (0, 30, 60, 90), (15, 30, 45, 60), (0, 30, 60, 90), (15, 30, 45, 60),
-                  (5.0, 10.025, 20.0, 40.0), (0, 45, 90, 135), (0.0, 0.3)),
+                  (5.0, 10.025, 20.0, 40.0), (0, 45, 90, 135), (0.0, 0.3), 0.04),
 }
 STEP = 0.005          # intensity step before the bifurcation
 MAX_STEP = 0.05       # largest intensity step after it
 RESOLUTION = 0.0025   # required resolution of the critical intensity
 PROGRESS_S = 60.0     # a sweep prints a state line at least this often (s) on long runs
-TABLE_TOL = 0.20      # Table 3.1 acceptance: relative deviation
 ANALYTIC_TOL = 0.15   # analytic cylinder acceptance: relative energy difference
-REF_DEGREE = 6        # polynomial degree of the free-plate bifurcation reference (0.1 % from degree 10)
-REF_TOL = 0.06        # flat-disc I_c vs that reference
-THICK_TEST = (0.4, 2.0)  # (nu, thickness factor) of the run that reproduces the spec's Table 3.1 pair
+REF_DEGREE = 6        # polynomial degree of the FvK Ritz reference (flat: 0.1 %, cap: 0.3 % from degree 10)
+REF_TOL = 0.06        # Table 3.1 primary acceptance, flat disc psi = 0 (stated film) vs that reference, every nu
+CAP_REF_TOL = 0.08    # Table 3.1 primary acceptance, spherical cap psi = 0 (stated film) vs the shallow-cap reference
+PREDICT_TOL = 0.10    # calibrate-then-predict: every predicted Table 3.1 entry vs the spec
+CALIB_XTOL = 5e-3     # relative tolerance of the fitted t / R
 
 
 # ----------------------------------------------------------------------------- reference data
@@ -86,6 +92,13 @@ def targets_path() -> Path:
 
 def load_targets() -> dict:
     return json.loads(targets_path().read_text())["ch3_photoactive"]
+
+
+@functools.lru_cache(maxsize=None)
+def ritz_reference(nu: float, thickness: float, cap_curvature: float = 0.0) -> float:
+    """Critical natural curvature (1/film radius) of the free disc (cap: reference curvature ``cap_curvature``)
+    from the FvK polynomial Ritz reference at degree ``REF_DEGREE`` (``active.plate_reference``)."""
+    return plate_reference.critical_curvature(nu, thickness, REF_DEGREE, cap_curvature=cap_curvature).kappa
 
 
 # ----------------------------------------------------------------------------- running scenes
@@ -264,16 +277,20 @@ def table_section(out, lv, targets, flat_res, timer):
             row[f"{g}_cos"] = ic[g][i] * np.cos(radians(psi))
         rows.append(row)
     cols = [Column("psi", "psi [deg]"), Column("flat", "flat I_c", ".4f"), Column("flat_spec", "spec", ".4f"),
-            Column("flat_dev", "deviation", "+.0%"), Column("flat_cos", "I_c cos psi", ".4f"),
-            Column("cap", "cap I_c", ".4f"), Column("cap_spec", "spec", ".4f"), Column("cap_dev", "deviation", "+.0%"),
+            Column("flat_dev", "vs spec", "+.0%"), Column("flat_cos", "I_c cos psi", ".4f"),
+            Column("cap", "cap I_c", ".4f"), Column("cap_spec", "spec", ".4f"), Column("cap_dev", "vs spec", "+.0%"),
             Column("flat_res", "bracket (flat)", ".5f"), Column("cap_res", "bracket (cap)", ".5f"),
             Column("flat_lam0", "lambda_min -> 0 (flat)", ".4f"), Column("cap_lam0", "lambda_min -> 0 (cap)", ".4f")]
     table = write_table(rows, cols, out / "table_3_1")
     plot_critical(out / "critical_vs_psi.png", psis, ic, ref)
-    ratios = np.concatenate([ic["flat"] / ref["flat"], ic["cap"] / ref["cap"]])
-    checks.append(Check("Table 3.1 entries", f"every entry within {100 * TABLE_TOL:.0f} % of the spec",
-                        "deviations " + ", ".join(f"{100 * (v - 1):+.0f}%" for v in ratios),
-                        bool(np.all(np.abs(ratios - 1.0) < TABLE_TOL)), "flat psi=0..60, then cap psi=0..60"))
+    cap_ref = ritz_reference(scenes.NU, scenes.THICKNESS, 1.0 / scenes.CURVATURE_RADIUS)
+    cap_dev = ic["cap"][0] / cap_ref - 1.0
+    checks.append(Check("Table 3.1 cap, psi = 0, stated film: I_c vs the shallow-cap FvK Ritz reference",
+                        f"within {100 * CAP_REF_TOL:.0f} %", f"{ic['cap'][0]:.4f} vs {cap_ref:.4f} ({100 * cap_dev:+.1f} %)",
+                        bool(abs(cap_dev) < CAP_REF_TOL),
+                        f"independent reference: plate_reference, free shallow cap k0 = 1/{scenes.CURVATURE_RADIUS}, "
+                        f"degree {REF_DEGREE}", reference=cap_ref, value=float(ic["cap"][0]),
+                        mesh=f"{results['cap'][0].states[0].x.shape[0]:,} vertices"))
     checks.append(Check("I_c rises with psi", "non-decreasing in psi, flat and cap",
                         f"flat {np.round(ic['flat'], 4).tolist()}, cap {np.round(ic['cap'], 4).tolist()}",
                         bool(np.all(np.diff(ic["flat"]) >= 0) and np.all(np.diff(ic["cap"]) >= 0))))
@@ -294,6 +311,15 @@ def table_section(out, lv, targets, flat_res, timer):
             "slight asymmetry makes the pitchfork imperfect, Newton leaving the bowl branch (aspect drop > 0.1 "
             "in one step) just before the crossing; 'lambda_min -> 0' is the Hessian's own estimate, the zero of "
             "the lowest eigenvalue extrapolated from the last two stable states.",
+            "",
+            "**Acceptance at the stated film** is against the independent FvK Ritz reference "
+            "(`active.plate_reference`, no mesh): the flat disc at every nu (section 4) and the spherical cap, "
+            f"here: the same polynomial Ritz energy of a free shallow cap with reference curvature "
+            f"1/{scenes.CURVATURE_RADIUS} (w0 = k0 r^2 / 2), degree {REF_DEGREE}, gives I_c = {cap_ref:.4f}; "
+            f"the shell gives {ic['cap'][0]:.4f} ({100 * cap_dev:+.1f} %, bound {100 * CAP_REF_TOL:.0f} %).  The "
+            "reference leaves out the five clamped vertices and the m.n feedback (second order in the slopes, "
+            "at most 0.5 % on this cap).  The spec's values are shown for comparison only: they are not reached "
+            "with the stated film (section 4) and are checked by calibrate-then-predict (section 4b).",
             "", table, "", "![critical intensity vs psi](critical_vs_psi.png)", ""]
     timer.add("Table 3.1", t0)
     return text, checks, results, curves
@@ -309,9 +335,10 @@ def nu_section(out, lv, timer, table_results, spec):
         ic[nu] = res.bifurcation.intensity if res.bifurcation else np.nan
 
     def row(case, nu, value):
-        ref = plate_reference.critical_curvature(nu, t, REF_DEGREE)
-        return dict(case=case, nu=nu, ic=value, ref=ref.kappa, closed=ref.uniform_curvature,
-                    dev=value / ref.kappa - 1.0, c=value / t, spec=value / spec["flat"][0] - 1.0)
+        ref = ritz_reference(nu, t)
+        closed = plate_reference.uniform_curvature_critical(nu, t)
+        return dict(case=case, nu=nu, ic=value, ref=ref, closed=closed, dev=value / ref - 1.0, c=value / t,
+                    spec=value / spec["flat"][0] - 1.0)
 
     rows = [row("light on the current normal", nu, ic[nu]) for nu in sorted(ic)]
     classical = flat_disc(lv.h_main)
@@ -325,39 +352,25 @@ def nu_section(out, lv, timer, table_results, spec):
                                Column("closed", "uniform-curvature closed form", ".4f"),
                                Column("dev", "vs reference", "+.1%"), Column("c", "I_c R^2 / t", ".2f"),
                                Column("spec", "vs spec", "+.0%")], out / "nu_sensitivity")
-    dev_max = float(np.nanmax(np.abs([r["dev"] for r in rows])))
-    checks = [Check("flat-disc I_c vs the free-plate reference", f"within {100 * REF_TOL:.0f} % for every nu",
-                    f"largest deviation {100 * dev_max:.1f} %", bool(dev_max < REF_TOL),
-                    "plate_reference: FvK polynomial Ritz, independent of the mesh")]
-    # what the spec's pair (flat, cap) needs: the ratio cap / flat does not depend on the unit of I
-    nu_t, f_t = THICK_TEST
-    thick = {}
-    for g, mesh in (("flat", scenes.disc_mesh(lv.h_main)), ("cap", scenes.cap_mesh(lv.h_main))):
-        res = sweep(out, scenes.make_scene(mesh, g, nu=nu_t, thickness=f_t * t), 0.5, until_bifurcation=True,
-                    step=STEP * f_t, label=f"{g}, t = {f_t:g} x 30 um, nu = {nu_t}")
-        thick[g] = res.bifurcation.intensity if res.bifurcation else np.nan
-    cap0 = table_results["cap"][0].bifurcation
-    trows = [dict(case="spec (Table 3.1, psi = 0)", t=t, nu=np.nan, flat=spec["flat"][0], cap=spec["cap"][0]),
-             dict(case="this model, stated film", t=t, nu=scenes.NU, flat=ic[scenes.NU],
-                  cap=cap0.intensity if cap0 else np.nan),
-             dict(case=f"this model, film {f_t:g}x thicker", t=f_t * t, nu=nu_t, flat=thick["flat"], cap=thick["cap"])]
-    for r in trows:
-        r["ratio"] = r["cap"] / r["flat"]
-        r["dflat"], r["dcap"] = r["flat"] / spec["flat"][0] - 1.0, r["cap"] / spec["cap"][0] - 1.0
-    ttable = write_table(trows, [Column("case", "case"), Column("t", "t / R", ".4f"), Column("nu", "nu", ".2f"),
-                                 Column("flat", "flat I_c", ".4f"), Column("cap", "cap I_c", ".4f"),
-                                 Column("ratio", "cap / flat", ".2f"), Column("dflat", "flat vs spec", "+.0%"),
-                                 Column("dcap", "cap vs spec", "+.0%")], out / "table_3_1_consistency")
+    worst = max(rows, key=lambda r: abs(r["dev"]) if np.isfinite(r["dev"]) else np.inf)
+    checks = [Check("Table 3.1 flat disc, psi = 0, stated film: I_c vs the free-plate FvK Ritz reference",
+                    f"within {100 * REF_TOL:.0f} % for every nu", f"largest deviation {100 * worst['dev']:+.1f} % "
+                    f"(nu = {worst['nu']:g})", bool(abs(worst["dev"]) < REF_TOL),
+                    f"independent reference: plate_reference, FvK polynomial Ritz (degree {REF_DEGREE}), no mesh",
+                    reference=worst["ref"], value=worst["ic"],
+                    mesh=f"{table_results['flat'][0].states[0].x.shape[0]:,} vertices")]
     c_spec = spec["flat"][0] / t
-    c_max = plate_reference.critical_curvature(0.0, t, REF_DEGREE).kappa / t
+    c_max = ritz_reference(0.0, t) / t
+    cap0 = table_results["cap"][0].bifurcation
+    ratio = (cap0.intensity if cap0 else np.nan) / ic[scenes.NU]
     text = ["## 4. Poisson's ratio, the free-plate reference, and where the Table 3.1 gap comes from",
             f"The spec gives no nu.  We use nu = {scenes.NU}: liquid-crystal elastomers are nearly incompressible "
             "rubbers (plane-stress nu -> 1/2), and 0.49 is what the thesis uses for its other elastomer "
             "(chapter 6).",
             "",
-            "**Analytic check.**  `active.plate_reference` solves the same problem independently of the mesh: a "
-            "free disc with uniform natural curvature kappa (Foppl-von Karman, polynomial Ritz with exact "
-            "derivatives; degree 2 is the classical uniform-curvature model of Mansfield / Freund, "
+            "**Primary acceptance (flat disc).**  `active.plate_reference` solves the same problem independently "
+            "of the mesh: a free disc with uniform natural curvature kappa (Foppl-von Karman, polynomial Ritz with "
+            "exact derivatives; degree 2 is the classical uniform-curvature model of Mansfield / Freund, "
             "kappa_cr R^2 / t = 8 / (1 + nu)^1.5).  The 'frozen' row holds b* at the flat state (no m.n "
             f"feedback): I_c = {frozen:.4f}, so the feedback hardly moves I_c.",
             "", table, "",
@@ -367,15 +380,91 @@ def nu_section(out, lv, timer, table_results, spec):
             f"{spec['flat'][0]} is kappa R^2 / t = {c_spec:.1f}, but the free plate bifurcates at "
             f"kappa R^2 / t <= {c_max:.2f} for every nu in [0, 0.5) (largest at nu = 0).  A different unit of I "
             "(e.g. lengths by the diameter) would rescale the flat and cap values alike, but the ratio cap / flat "
-            f"is {spec['cap'][0] / spec['flat'][0]:.2f} in the spec against "
-            f"{trows[1]['ratio']:.2f} here (and larger at smaller nu).  The ratio falls with t / R (the cap's "
-            "threshold is set mostly by its reference curvature and nu, the flat disc's is proportional to t): "
-            f"a film {f_t:g}x thicker with nu = {nu_t} reproduces both spec values (last row).  The spec's "
-            "critical intensities therefore correspond to an effective t / R of about "
-            f"{f_t * t:.3f} (twice the stated one), not to a different nu, coupling or unit of I.",
-            "", ttable, ""]
-    timer.add("nu sensitivity and Table 3.1 consistency", t0)
+            f"is {spec['cap'][0] / spec['flat'][0]:.2f} in the spec against {ratio:.2f} here (and larger at "
+            "smaller nu).  The ratio falls with t / R (the cap's threshold is set mostly by its reference "
+            "curvature and nu, the flat disc's is proportional to t), so one effective t / R can move both: "
+            "section 4b fits it.", ""]
+    timer.add("nu sensitivity", t0)
     return text, checks
+
+
+def calibration_section(out, lv, targets, table_results, timer):
+    """Calibrate-then-predict: t / R fitted to the flat psi = 0 entry only, the other nine entries predicted."""
+    t0 = time.perf_counter()
+    spec = targets["critical_intensity_table_3_1"]
+    psis = spec["psi_deg"]
+    ref = {"flat": spec["flat"], "cap": spec["spherical_cap_Rc_10.025cm"]}
+    t = scenes.THICKNESS
+    meshes = {"flat": scenes.disc_mesh(lv.h_calib), "cap": scenes.cap_mesh(lv.h_calib)}
+
+    def critical(geometry, psi, thickness):
+        """I_c of the Table 3.1 scene at film thickness ``thickness`` (nan: none below I = 0.5)."""
+        scene = scenes.make_scene(meshes[geometry], geometry, psi=radians(psi), thickness=thickness)
+        res = sweep(out, scene, 0.5, until_bifurcation=True, step=STEP * thickness / t,
+                    label=f"calibration, {geometry}, psi = {psi}, t = {thickness:.6g}")
+        return res.bifurcation.intensity if res.bifurcation else np.nan
+
+    same_mesh = lv.h_calib == lv.h_main
+    stated = table_results["flat"][0].bifurcation.intensity if same_mesh else critical("flat", 0, t)
+    try:
+        fit = calibration.fit_scalar(lambda th: np.array([critical("flat", 0, th)]), [ref["flat"][0]], t,
+                                     t * ref["flat"][0] / stated,  # flat I_c is nearly proportional to t
+                                     evaluated={t: np.array([stated])}, bounds=(0.1 * t, 10.0 * t),
+                                     xtol=CALIB_XTOL)
+    except (RuntimeError, ValueError) as err:
+        check = Check("Table 3.1 calibrate-then-predict (t / R fitted on flat psi = 0)",
+                      f"every predicted entry within {100 * PREDICT_TOL:.0f} % of the spec", f"no fit: {err}", False,
+                      "calibrated-then-predicted")
+        timer.add("Table 3.1 calibrate-then-predict", t0)
+        return ["## 4b. Table 3.1: calibrate-then-predict", f"The fit of t / R failed: {err}", ""], [check]
+    t_fit = fit.parameter
+    rows, predicted = [], []
+    for i, psi in enumerate(psis):
+        row = dict(psi=psi)
+        for g in ("flat", "cap"):
+            calibrated = (g, psi) == ("flat", 0)
+            value = float(fit.values[0]) if calibrated else critical(g, psi, t_fit)
+            row.update({g: value, f"{g}_spec": ref[g][i], f"{g}_res": value / ref[g][i] - 1.0,
+                        f"{g}_role": "calibration" if calibrated else "predicted"})
+            if not calibrated:
+                predicted.append((f"{g} psi={psi}", value, ref[g][i], row[f"{g}_res"]))
+        rows.append(row)
+    table = write_table(rows, [Column("psi", "psi [deg]"), Column("flat", "flat I_c", ".4f"),
+                               Column("flat_spec", "spec", ".4f"), Column("flat_res", "residual", "+.1%"),
+                               Column("flat_role", "role"), Column("cap", "cap I_c", ".4f"),
+                               Column("cap_spec", "spec", ".4f"), Column("cap_res", "residual", "+.1%"),
+                               Column("cap_role", "role")], out / "table_3_1_calibrated")
+    worst = max(predicted, key=lambda e: abs(e[3]) if np.isfinite(e[3]) else np.inf)
+    passed = bool(all(abs(e[3]) < PREDICT_TOL for e in predicted))
+    check = Check("Table 3.1 calibrate-then-predict: the nine held-out entries",
+                  f"t / R fitted on flat psi = 0 only; every predicted entry within {100 * PREDICT_TOL:.0f} % of "
+                  "the spec", f"t / R = {t_fit:.5f}; worst {worst[0]}: {100 * worst[3]:+.1f} %; residuals "
+                  + ", ".join(f"{100 * e[3]:+.0f}%" for e in predicted), passed,
+                  "calibrated-then-predicted (one parameter fitted on one entry; flat psi=15..60, then cap psi=0..60)",
+                  reference=float(worst[2]), value=float(worst[1]),
+                  mesh=f"{meshes['flat'].n_vertices:,} / {meshes['cap'].n_vertices:,} vertices")
+    k0 = 1.0 / scenes.CURVATURE_RADIUS
+    ritz = {g: ritz_reference(scenes.NU, t_fit, k) for g, k in (("flat", 0.0), ("cap", k0))}
+    verdict = (f"**The spec's Table 3.1 corresponds to a film of t / R = {t_fit:.4f} (t = {1e4 * t_fit:.0f} um "
+               f"for R = 1 cm, {t_fit / t:.2f}x the stated one), not to the stated 30 um / 1 cm film (t / R = {t}).**"
+               if passed else
+               f"**The fitted film (t / R = {t_fit:.4f}, {t_fit / t:.2f}x the stated {t}) reproduces the "
+               f"calibration entry but not the held-out ones (worst {worst[0]}: {100 * worst[3]:+.1f} %): with "
+               f"nu = {scenes.NU} no single effective thickness makes this model reproduce the spec's Table 3.1.**")
+    text = ["## 4b. Table 3.1: calibrate-then-predict",
+            "The spec's critical intensities cannot be met with its stated film (section 4), so one unstated "
+            "parameter, the effective t / R, is fitted by least squares (`references.calibration.fit_scalar`, "
+            "log misfit, secant Gauss-Newton) to the flat psi = 0 entry *only*, with nu, the meshes, the supports "
+            "and the light unchanged; the other nine entries are then predicted with that t / R and compared with "
+            f"the spec (bound {100 * PREDICT_TOL:.0f} %).  Meshes: {meshes['flat'].n_vertices:,} (flat) and "
+            f"{meshes['cap'].n_vertices:,} (cap) vertices.  The fit took {fit.evaluations} new sweeps "
+            "(t / R, I_c): " + ", ".join(f"({p_:.5f}, {float(v[0]):.4f})" for p_, v in fit.history) + ".",
+            "", verdict, "", table, "",
+            f"Independent check at the fitted film (FvK Ritz reference, psi = 0): flat {ritz['flat']:.4f} "
+            f"(model {rows[0]['flat']:.4f}), cap {ritz['cap']:.4f} (model {rows[0]['cap']:.4f}, spec "
+            f"{ref['cap'][0]}).", ""]
+    timer.add("Table 3.1 calibrate-then-predict", t0)
+    return text, [check]
 
 
 def angled_section(out, lv, timer):
@@ -648,14 +737,16 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     text, chk, _ = analytic_section(out, scene, flat, targets, timer)
     sections += text
     checks += chk
-    text, chk, table_results, curves = table_section(out, lv, targets, flat, timer)
+    text, table_checks, table_results, curves = table_section(out, lv, targets, flat, timer)
     sections += text
-    checks += chk
     spec31 = targets["critical_intensity_table_3_1"]
     text, chk = nu_section(out, lv, timer, table_results,
                            dict(flat=spec31["flat"], cap=spec31["spherical_cap_Rc_10.025cm"]))
     sections += text
-    checks += chk
+    checks += chk + table_checks[:1]  # Table 3.1's primary acceptance: flat (every nu), then cap, vs the reference
+    text, chk = calibration_section(out, lv, targets, table_results, timer)
+    sections += text
+    checks += chk + table_checks[1:]
     text, angled = angled_section(out, lv, timer)
     sections += text
     text, chk = sunflower_section(out, lv, targets, angled[(30, 0)], timer)
