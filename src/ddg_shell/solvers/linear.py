@@ -37,7 +37,7 @@ its ``Factor`` is released (``LinearSolver.solve`` releases it at once) or
 until the handle factors another matrix; a stale ``Factor`` refuses to solve.
 SuperLU has no separate analysis in SciPy; reusing its ordering (a
 pre-permuted matrix factored in natural order) was measured to save nothing
-(0.40 + 0.04 s against 0.42 s at 36k DOFs), so it refactors from scratch.
+(0.40 + 0.04 s against 0.42 s at 12k DOFs), so it refactors from scratch.
 
 ``LinearSolver.solve(K, rhs) -> (x, info)`` is the Newton interface:
 factorize, solve, up to ``refine`` steps of iterative refinement, release;
@@ -46,13 +46,16 @@ factorize, solve, up to ``refine`` steps of iterative refinement, release;
 negative eigenvalues).  ``AMGCGSolver`` (pyamg smoothed aggregation + CG,
 extra ``[amg]``) is iterative: ``solve`` only, no factor, no inertia.
 
-Measured (``benchmarks/bench_linear.py``, README "Performance"): PARDISO is
-the default above 10k DOFs; of the no-MKL options, qdldl (LDL^T, no
-supernodes) is 1.7-2.6x slower than SuperLU and cholespy (CHOLMOD) 3.2x
-slower on the cantilever and 1-1.4x faster on the plate and the cylinder,
-against PARDISO's 3-5x there, so neither replaces it.  Rejected: the last
-Newton step's factor as a CG preconditioner (measured in
-``benchmarks/bench_reuse.py``).
+Measured (``benchmarks/bench_linear.py --no-mkl``, 38k-42k DOFs, 2 cores at
+load ~7; README "Performance"): PARDISO with its analysis reused is 1.1x
+(cantilever), 3.3x (plate) and 5.4x (pinched cylinder) faster than SuperLU;
+the MKL-free candidates are slower than SuperLU: qdldl (LDL^T without
+supernodes, ordering reused) 1.7-2.6x, cholespy (CHOLMOD Cholesky) 1.2-3.2x.
+So PARDISO is the default above 10k DOFs and in the default install where MKL
+wheels exist.  Rejected: the last Newton step's factor as a CG preconditioner
+(inexact Newton, ``benchmarks/bench_reuse.py``: 3.9x slower in all on the
+chapter-4 fold path, where a PARDISO solve with a stored factor costs a large
+fraction of a refactorization).
 """
 
 from __future__ import annotations
@@ -369,12 +372,12 @@ class AMGCGSolver(LinearSolver):
 class AutoSolver(LinearSolver):
     """SuperLU below ``threshold`` unknowns, PARDISO above (when installed; else a one-time note and SuperLU).
 
-    Measured on this 2-core machine (``benchmarks/bench_linear.py``): at ~10k
-    DOFs SuperLU and PARDISO are within 2x of each other either way and
+    Measured on this 2-core machine (``benchmarks/bench_linear.py``): at ~12k
+    DOFs SuperLU and PARDISO are within 1.5x of each other either way and
     PARDISO's threads cost the most when the cores are oversubscribed; at ~40k
-    DOFs PARDISO is 1.1x (cantilever), 2.7x (plate) and 3.7x (pinched
-    cylinder) faster, and more above.  pyamg-CG needs hundreds of iterations
-    on thin-shell Hessians and is never the default.
+    DOFs PARDISO is 1.1x (cantilever), 3.3x (plate) and 5.4x (pinched
+    cylinder) faster.  pyamg-CG needs hundreds of iterations on thin-shell
+    Hessians and is never the default.
     """
 
     name = "auto"
