@@ -357,7 +357,8 @@ def _cli(*argv: str) -> _CLIRun:
 @contextlib.contextmanager
 def _without(module: str):
     """Pretend the optional package ``module`` is not installed (``import`` raises ImportError)."""
-    saved = {name: sys.modules[name] for name in list(sys.modules) if name == module or name.startswith(module + ".")}
+    saved = {name: sys.modules.pop(name) for name in list(sys.modules)
+             if name == module or name.startswith(module + ".")}  # submodules too: "dask.distributed"
     sys.modules[module] = None
     try:
         yield
