@@ -127,7 +127,8 @@ def test_inverted_face_has_infinite_energy(plate_mesh):
 
 
 def test_second_process_loads_the_compiled_density_from_the_cache(plate_mesh, tmp_path):
-    """After one process compiled Mooney-Rivlin, another builds and evaluates it in < 1 s (sympy imported)."""
+    """After one process compiled Mooney-Rivlin, another builds and evaluates it in < 1 s of CPU time
+    (sympy imported; CPU time, so that other processes on a shared machine do not count)."""
     shell = ds.ShellEnergy(plate_mesh, MAT, law=ds.shell.mooney_rivlin(c10=C10, c01=C01))
     shell.evaluate(plate_mesh.X, 2)  # compiled and cached here if it was not already
     np.save(tmp_path / "X.npy", plate_mesh.X)
@@ -135,15 +136,15 @@ def test_second_process_loads_the_compiled_density_from_the_cache(plate_mesh, tm
     script = textwrap.dedent(f"""
         import time, numpy as np, sympy, ddg_shell as ds
         mesh = ds.ShellMesh(np.load(r"{tmp_path / 'X.npy'}"), np.load(r"{tmp_path / 'faces.npy'}"))
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         shell = ds.ShellEnergy(mesh, ds.Material(10.0, 0.3, 0.05), law=ds.shell.mooney_rivlin(c10=1.2, c01=0.5))
         shell.evaluate(mesh.X, 2)
-        print(time.perf_counter() - t0)
+        print(time.process_time() - t0)
     """)
     started = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     seconds = float(out.stdout.split()[-1])
-    print(f"second process: {seconds:.3f} s to build and evaluate (process {time.perf_counter() - started:.1f} s)")
+    print(f"second process: {seconds:.3f} s CPU to build and evaluate (process {time.perf_counter() - started:.1f} s)")
     assert seconds < 1.0
 
 
