@@ -136,9 +136,10 @@ def test_checkpoint_resume_continues_the_same_band(mb, mb_states, tmp_path):
         paths.FIRE(dt=2e-3, max_step=0.02), tol=1e-4, max_iter=20000)
     assert resumed.converged and resumed.iterations == straight.iterations
     np.testing.assert_allclose(resumed.images, straight.images, atol=1e-12)
-    # the checkpoint carries the first run's relaxation time: the total counts both runs
-    assert partial.total_time == pytest.approx(partial.time, rel=0.05, abs=0.01)
-    assert resumed.total_time == pytest.approx(partial.total_time + resumed.time, rel=0.05, abs=0.01)
+    # the checkpoint carries the first run's relaxation time: the total counts both runs (inequalities:
+    # a call's wall time includes its relaxation time, so this holds on a loaded machine too)
+    assert 0.0 < partial.total_time <= partial.time
+    assert partial.total_time < resumed.total_time <= partial.total_time + resumed.time
 
 
 def test_refine_saddle_converges_quadratically(mb, mb_states):
