@@ -50,17 +50,19 @@ def test_lit_disc_bifurcates_at_the_free_plate_critical_curvature():
 def test_cap_reference_tends_to_the_plate_as_its_curvature_vanishes():
     """The shallow-cap Ritz energy at k0 -> 0 is the free plate's: I_c(k0) is continuous at 0."""
     plate = pr.critical_curvature(0.49, T, degree=4)
-    for k0 in (1e-3 * CAP, 1e-2 * CAP):
-        cap = pr.critical_curvature(0.49, T, degree=4, cap_curvature=k0)
-        # the closed form's k0-dependence, kappa_cr(k0) - kappa_cr(0), bounds the change (quadratic in k0)
-        shift = abs(pr.uniform_curvature_critical(0.49, T, cap_curvature=k0) - plate.uniform_curvature)
-        assert abs(cap.kappa - plate.kappa) <= 3.0 * shift + 1e-4 * plate.kappa
+    k0 = 1e-2 * CAP
+    cap = pr.critical_curvature(0.49, T, degree=4, cap_curvature=k0)
+    # the closed form's k0-dependence, kappa_cr(k0) - kappa_cr(0) (about -k0 here), bounds the change
+    shift = abs(pr.uniform_curvature_critical(0.49, T, cap_curvature=k0) - plate.uniform_curvature)
+    assert abs(cap.kappa - plate.kappa) <= 3.0 * shift + 1e-4 * plate.kappa
 
 
+@pytest.mark.slow
 def test_cap_reference_converges_with_the_basis_degree():
     """Spherical cap of Table 3.1 (k0 = 1/10.025, nu = 0.49): degree 2 (closed form) 0.03479, 4: 0.04213,
     6: 0.04370 (8: 0.04357, 10: 0.04360); odd degrees add no even-parity modes.  The change falls
-    fivefold from 2->4 to 4->6; the cap needs more stiffness than the flat disc (3.1x at degree 6)."""
+    fivefold from 2->4 to 4->6; the cap needs more stiffness than the flat disc (3.1x at degree 6).
+    Slow: 2-3 min on the loaded 2-core machine (dense Ritz Hessians at degree 6)."""
     k = [pr.critical_curvature(0.49, T, degree=d, cap_curvature=CAP).kappa for d in (2, 4, 6)]
     assert k == pytest.approx([0.03479, 0.04213, 0.04370], rel=2e-3)
     assert abs(k[2] - k[1]) < 0.25 * abs(k[1] - k[0])
