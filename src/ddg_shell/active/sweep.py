@@ -224,8 +224,8 @@ class IntensitySweep:
         self.model.set_light(intensity)
         self.solves += 1
         options = dict(self.solve_options)
-        if max_iter is not None:
-            options["max_iter"] = max_iter
+        if max_iter is not None:  # a long run asked for (a jump to another branch): let it descend
+            options["max_iter"] = options["patience"] = max_iter
         if options.get("linear_solver") in (None, "auto"):
             # one backend for the whole sweep: PARDISO's handle (creating one searches for MKL) and its
             # symbolic analysis (same sparsity pattern at every state) are kept between solves
@@ -400,7 +400,7 @@ class IntensitySweep:
         while upper - lo.intensity > resolution / 4.0:
             mid = 0.5 * (lo.intensity + upper)
             res = self.solve_at(mid, lo.x)
-            if not res.converged:
+            if not res.converged and not res.negative_pivots:  # a slow solve on the stable side: more iterations
                 res = self.solve_at(mid, lo.x, max_iter=10 * self.solve_options["max_iter"])
             if not res.converged:  # no equilibrium near the stable branch: the branch has ended before mid
                 upper, primary_hi = mid, None

@@ -45,7 +45,10 @@ with a force scale and a floor that cannot grow with the error:
 Any other stop is ``converged=False`` with a reason: the iteration cap; a
 line search that cannot decrease the energy; stagnation (see below) above
 the tolerance.  A failed solve returns its best
-iterate (the smallest residual), not its last.
+iterate (the smallest residual), not its last.  Stagnation: in ``patience``
+iterations neither has the best residual halved nor has the energy fallen by
+1e-9 of its magnitude (1e-4 on an indefinite Hessian, where a descent off a
+saddle can crawl for hundreds of iterations).
 
 Mechanisms
 ----------
@@ -167,7 +170,8 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         ``K_ref dx_ulp``), so that round-off in the stiff directions cannot hide a residual in
         the soft ones.
     patience : stop (not converged) when in this many iterations neither the best residual has halved nor
-        the energy has fallen by more than 1e-9 of its magnitude.
+        the energy has fallen by more than 1e-9 of its magnitude (1e-4 on an indefinite Hessian: a slow
+        descent off a saddle that should go on needs ``patience`` as large as ``max_iter``).
     max_iter : Newton iteration cap.
     linear_solver : None/"auto", "superlu"/"direct", "pardiso", "amg" or a LinearSolver.
     allow_mechanism : iterate even when a dead load does work on a free rigid-body mode.
@@ -277,8 +281,11 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     for it in range(max_iter + 1):
         if rnorm <= max(atol, rtol * scale):
             return result(True, "residual below tolerance", it, neg, lin_res)
-        # progress: the residual halves its best, or the energy falls by more than 1e-9 of its magnitude
-        if best is None or rnorm <= 0.5 * best[0] or energy < progress_energy - 1e-9 * energy_magnitude():
+        # progress: the residual halves its best, or the energy falls by more than 1e-9 of its magnitude;
+        # on an indefinite Hessian by more than 1e-4 (a descent off a saddle, where the residual has no
+        # component along the unstable mode, can crawl for hundreds of iterations at 1e-6 per step)
+        fall = 1e-4 if neg else 1e-9
+        if best is None or rnorm <= 0.5 * best[0] or energy < progress_energy - fall * energy_magnitude():
             best_it, progress_energy = it, energy
         if best is None or rnorm < best[0]:
             best = (rnorm, x, q, energy, grad, tol, scale)
