@@ -191,3 +191,20 @@ def test_sweep_heartbeat_prints_states(capsys):
             0.01, 0.005, detect=False)
         out = [line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("I =")]
         assert len(out) == lines, out
+
+
+def test_imperfect_bifurcation_at_the_eigenvalue_minimum():
+    """A lowest eigenvalue that dips to 1e-3 of its start without crossing zero is reported at its minimum;
+    a shallow dip (0.5 of the start) or a monotone decrease is not."""
+    from types import SimpleNamespace
+
+    from ddg_shell.active.sweep import _eigenvalue_minimum
+
+    def states(lam):
+        return [SimpleNamespace(intensity=0.01 * i, lambda_min=v, branch="primary") for i, v in enumerate(lam)]
+
+    found = _eigenvalue_minimum(states([1.0, 0.5, 1e-2, 1e-3, 2e-3, 5e-3]))
+    assert found is not None and found.intensity == pytest.approx(0.03) and found.bracket == (0.02, 0.04)
+    assert "imperfect" in found.how
+    assert _eigenvalue_minimum(states([1.0, 0.7, 0.5, 0.6, 0.8])) is None
+    assert _eigenvalue_minimum(states([1.0, 0.1, 1e-2, 1e-3, 1e-4])) is None

@@ -12,7 +12,10 @@ Detection and location
     primary branch by itself (its aspect ratio dropped by more than
     ``jump_aspect`` in one step: on an unstructured mesh the pitchfork is
     slightly imperfect and the bowl can turn into the cylinder without an
-    exact eigenvalue crossing).  The
+    exact eigenvalue crossing).  A branch that turns so smoothly that neither
+    is seen (oblique light on a cap) is reported at the end of the sweep as an
+    imperfect bifurcation at the interior minimum of its lowest eigenvalue,
+    when that minimum is below 1e-2 of the starting value.  The
     bracket ``(last stable primary state, first state past)`` is then bisected,
     always restarting from the stable side, until it is narrower than
     ``resolution / 4``.  The critical intensity is the zero of the lowest
@@ -96,6 +99,23 @@ def _eigenvalue_zero(stable: list) -> float:
         return float("nan")
     (i0, l0), (i1, l1) = [(s.intensity, s.lambda_min) for s in stable]
     return float(i1 + l1 * (i1 - i0) / (l0 - l1))
+
+
+def _eigenvalue_minimum(states: list, depth: float = 1e-2):
+    """An imperfect bifurcation: the primary branch's lowest eigenvalue dips to a local minimum below
+    ``depth`` times its starting value without crossing zero (oblique light on a cap turns the bowl into
+    the cylinder continuously).  The estimate is the minimum's intensity, the bracket its neighbours;
+    None when the branch shows no such dip."""
+    primary = [s for s in states if s.branch == "primary"]
+    lam = np.array([s.lambda_min for s in primary])
+    if len(lam) < 3 or not lam[0] > 0:
+        return None
+    i = int(np.argmin(lam[1:-1])) + 1
+    if not (lam[i] < lam[i - 1] and lam[i] < lam[i + 1] and 0 < lam[i] < depth * lam[0]):
+        return None
+    return Bifurcation(primary[i].intensity, (primary[i - 1].intensity, primary[i + 1].intensity),
+                       f"eigenvalue minimum {lam[i]:.2e} ({lam[i] / lam[0]:.1e} of the start) without a crossing: "
+                       "an imperfect bifurcation", None, (lam[i - 1], lam[i + 1]))
 
 
 def _angle_gap(a: float, b: float) -> float:
@@ -363,6 +383,10 @@ class IntensitySweep:
             if successes >= grow_after:
                 cap = max_step if (bifurcation is not None or not detect) else min(max_step, pre_step_growth * step)
                 h, successes = min(1.5 * h, cap), 0
+        if detect and bifurcation is None:
+            bifurcation = _eigenvalue_minimum(states)
+            if bifurcation is not None:
+                later.append(bifurcation)
         return result(True, "stopped after the bifurcation" if until_bifurcation and bifurcation
                       else "reached the end of the range")
 

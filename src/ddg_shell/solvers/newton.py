@@ -240,6 +240,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     else:
         _, grad_ref, hess_ref = timed("assembly", forms.evaluate, x_ref, 2)
     K_ref = timed("reduce", cmap.reduce_matrix, hess_ref)
+    del hess_ref  # memory: only its reduction is needed (and only until the first step)
     free = free_rigid_modes(_first_mesh(forms), cmap, K_ref, x_ref)
     load_scale = float(np.linalg.norm(f_ext))
     prestrain_scale = float(np.linalg.norm(cmap.reduce_vector(np.asarray(grad_ref).ravel() + f_ext_full)))
@@ -296,6 +297,7 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
                                  f"iterations (best residual {best[0]:.3e} > tolerance {best[5]:.3e})",
                           it, neg, lin_res)
         K = K_ref if (it == 0 and same_start) else timed("reduce", cmap.reduce_matrix, hess)
+        K_ref = None
         if loose_gauge is not None:
             K = K + loose_gauge
         dq, info = timed("linear", lin.solve, K, -r)
