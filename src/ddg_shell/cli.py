@@ -39,7 +39,7 @@ class _Parser(argparse.ArgumentParser):
 class Suite:
     """A validation suite: its module file in ``validation/`` and rough run times (s) per level on 2 cores.
 
-    Quick times measured on this machine (ch3, ch5: idle; others under load); full times from the
+    Quick times measured on this machine on 2026-12-17 at load 2-4 (reports/quick/index.md); full times from the
     chapters' reports (ch4 and ch5 full runs were split over background processes).  ch3's full
     level has not been run end to end: its first sweep (flat disc, I = 0 -> 1, 12.7k vertices) alone
     took over 30 minutes on a shared core, so its figure is a lower estimate.
@@ -51,12 +51,12 @@ class Suite:
 
 
 SUITES = {
-    "ch2": Suite("ch2_verification.py", 120, 3600),
-    "ch3": Suite("ch3_photoactive.py", 500, 14400),
-    "ch4": Suite("ch4_tape_spring.py", 60, 7200),
-    "ch5": Suite("ch5_topopt.py", 550, 7200),
-    "ch6": Suite("ch6_neb.py", 200, 3600),
-    "stability": Suite("stability.py", 60, 900),
+    "ch2": Suite("ch2_verification.py", 60, 3600),
+    "ch3": Suite("ch3_photoactive.py", 1110, 14400),
+    "ch4": Suite("ch4_tape_spring.py", 90, 7200),
+    "ch5": Suite("ch5_topopt.py", 230, 7200),
+    "ch6": Suite("ch6_neb.py", 140, 3600),
+    "stability": Suite("stability.py", 20, 900),
 }
 
 
