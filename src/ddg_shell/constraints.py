@@ -275,7 +275,15 @@ class ConstraintMap:
     def reduce_positions(self, x: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         """Least-squares q with ``x0 + P q`` closest to x (exact on free DOFs)."""
         x0 = self.x0() if x0 is None else x0
-        return (self.PT @ (np.asarray(x).reshape(-1) - x0)) / self._col_norm2
+        return self.least_squares(np.asarray(x).reshape(-1) - x0)
+
+    def least_squares(self, motion):
+        """The reduced unknowns ``dq`` with ``P dq`` closest to ``motion``: ``(3N,)`` or ``(3N, k)``, dense or
+        sparse (P's columns are orthogonal, so ``dq = D^-1 P^T motion`` with ``D = diag(P^T P)``)."""
+        if sp.issparse(motion):
+            return sp.csc_matrix(sp.diags(1.0 / self._col_norm2) @ (self.PT @ motion))
+        projected = self.PT @ motion
+        return projected / (self._col_norm2 if projected.ndim == 1 else self._col_norm2[:, None])
 
     def reduce_vector(self, g: np.ndarray) -> np.ndarray:
         """P^T g for a (3N,) or (N, 3) vector."""

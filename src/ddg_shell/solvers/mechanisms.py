@@ -164,8 +164,8 @@ def free_rigid_modes(mesh, cmap, K_ref: sp.spmatrix, X_ref: np.ndarray) -> FreeM
     empty = FreeModes(np.zeros((cmap.n_q, 0)), np.zeros((3 * len(X), 0)), 0, np.zeros(0, np.int64), 0, 0)
     if V.shape[1] == 0 or cmap.n_q == 0:
         return empty
-    # admissible: V c = P dq for some dq; the least-squares dq is D^-1 P^T V c (P's columns are orthogonal)
-    dQ = sp.csc_matrix(sp.diags(1.0 / cmap._col_norm2) @ (cmap.PT @ V))
+    # admissible: V c = P dq for some dq (the least-squares dq reproduces V c)
+    dQ = cmap.least_squares(V)
     W = V - cmap.P @ dQ
     C = _null_combinations((W.T @ W).toarray(), 1.0)
     if C.shape[1] == 0:
