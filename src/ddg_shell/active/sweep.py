@@ -383,12 +383,12 @@ class IntensitySweep:
             if successes >= grow_after:
                 cap = max_step if (bifurcation is not None or not detect) else min(max_step, pre_step_growth * step)
                 h, successes = min(1.5 * h, cap), 0
+        reason = "stopped after the bifurcation" if until_bifurcation and bifurcation else "reached the end of the range"
         if detect and bifurcation is None:
             bifurcation = _eigenvalue_minimum(states)
             if bifurcation is not None:
                 later.append(bifurcation)
-        return result(True, "stopped after the bifurcation" if until_bifurcation and bifurcation
-                      else "reached the end of the range")
+        return result(True, reason)
 
     # ---------------------------------------------------------- helpers
     def _fingerprint(self, start: float, x_init, settings: dict) -> dict:
