@@ -26,7 +26,7 @@ def plate_mesh():
 
 @pytest.fixture(scope="session")
 def load_script():
-    """``load_script("validation/ch2_verification.py")``: import a script of the repository by path, as the CLI does.
+    """``load_script("examples/01_cantilever.py")``: import a script of the repository by path.
 
     The module is registered in ``sys.modules`` (dataclasses and pickling look it up by name).
     """

@@ -1,5 +1,6 @@
 """Bad input raises a clear, documented error; failed solves keep their last good state."""
 
+import importlib
 import sys
 import warnings
 
@@ -422,8 +423,8 @@ def test_cli_entry_point_exits_2_without_a_traceback(tmp_path):
 
 # ------------------------------------------------- the stability suite's "bad input" section
 @pytest.fixture(scope="module")
-def stability(load_script):
-    return load_script("validation/stability.py")
+def stability():
+    return importlib.import_module("ddg_shell.validation.stability")
 
 
 def test_classify_tells_clear_errors_from_unclear_ones_and_silent_acceptance(stability, plate_mesh):

@@ -7,14 +7,16 @@ vertex count, and never needs to be below 1 %.  Thesis values are read from
 when the file is not available.
 """
 
+import importlib
+
 import numpy as np
 import pytest
 
 from ddg_shell import problems as pb
 
 @pytest.fixture(scope="module")
-def suite(load_script):
-    return load_script("validation/ch2_verification.py")
+def suite():
+    return importlib.import_module("ddg_shell.validation.ch2_verification")
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,6 @@
 """Chapter-3 scenarios on coarse meshes: bifurcation of the lit disc, analytic cylinder, director, sunflower."""
 
-import importlib.util
-from pathlib import Path
+import importlib
 
 import numpy as np
 import pytest
@@ -75,11 +74,7 @@ def test_pinned_sheet_turns_edge_on_to_the_light_without_bending():
 
 
 def _validation_module():
-    path = Path(__file__).resolve().parents[1] / "validation" / "ch3_photoactive.py"
-    spec = importlib.util.spec_from_file_location("ch3_photoactive", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module("ddg_shell.validation.ch3_photoactive")
 
 
 def test_validation_reads_its_targets():

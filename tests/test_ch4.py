@@ -1,12 +1,12 @@
 """Chapter 4 (tape springs) on very coarse meshes: the opposite-sense peak and the post-snap plateau.
 
-The validation module ``validation/ch4_tape_spring.py`` is loaded by path, as
+The validation module ``ddg_shell.validation.ch4_tape_spring`` is imported as
 the CLI does.  Bounds are loose (coarse meshes are stiff) but each fails on a
 wrong sign convention, a missing snap, a wrong moment read-out or a fold that
 does not carry the propagation moment.  The full protocol is ``@pytest.mark.slow``.
 """
 
-import importlib.util
+import importlib
 import math
 from pathlib import Path
 from types import SimpleNamespace
@@ -17,15 +17,9 @@ import pytest
 from ddg_shell.errors import CheckpointMismatch
 from ddg_shell.references import tape_spring as ts
 
-VALIDATION = Path(__file__).resolve().parents[1] / "validation" / "ch4_tape_spring.py"
-
-
 @pytest.fixture(scope="module")
 def ch4():
-    spec = importlib.util.spec_from_file_location("ddg_validation_ch4_test", VALIDATION)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module("ddg_shell.validation.ch4_tape_spring")
 
 
 @pytest.fixture(scope="module")

@@ -1,8 +1,10 @@
 """Chapter 5 report helpers on synthetic cells: the Table 5.2 comparison paragraph."""
 
+import importlib
 
-def test_table_5_2_summary_counts_status_pairs_and_compares_C(load_script):
-    ch5 = load_script("validation/ch5_topopt.py")
+
+def test_table_5_2_summary_counts_status_pairs_and_compares_C():
+    ch5 = importlib.import_module("ddg_shell.validation.ch5_topopt")
     rows = [dict(status="ok", spec="0.400", C=0.380), dict(status="ok", spec="0.500", C=0.560),
             dict(status="ok", spec="infeasible", C=0.45), dict(status="infeasible", spec="0.421", C=0.6),
             dict(status="inactive", spec="inactive", C=None)]

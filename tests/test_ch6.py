@@ -1,5 +1,7 @@
 """Chapter 6 on a coarse cap: end states, a converged climbing-image band and its index-1 saddle."""
 
+import importlib
+
 import numpy as np
 import pytest
 
@@ -112,12 +114,12 @@ def test_bistability_threshold_brackets_the_fold_on_a_coarse_mesh():
 
 
 @pytest.mark.slow
-def test_quick_validation_suite(tmp_path, load_script):
+def test_quick_validation_suite(tmp_path):
     """``ddg-shell validate ch6 --level quick``: every check passes, the bistability limit and the shallowest
     bistable depth among them (the spec's 30 deg point is reported, not checked)."""
     import json
 
-    load_script("validation/ch6_neb.py").run("quick", tmp_path)
+    importlib.import_module("ddg_shell.validation.ch6_neb").run("quick", tmp_path)
     results = json.loads((tmp_path / "ch6" / "results.json").read_text())
     names = [c["name"] for c in results["checks"]]
     failed = [c["name"] for c in results["checks"] if c["passed"] is False]

@@ -1,12 +1,14 @@
-"""The fast part of the stability suite (validation/stability.py) on its coarsest ("test") meshes."""
+"""The fast part of the stability suite (ddg_shell.validation.stability) on its coarsest ("test") meshes."""
+
+import importlib
 
 import numpy as np
 import pytest
 
 
 @pytest.fixture(scope="module")
-def stability(load_script):
-    return load_script("validation/stability.py")
+def stability():
+    return importlib.import_module("ddg_shell.validation.stability")
 
 
 def test_thin_shells_converge_to_the_same_scaled_answer(stability):

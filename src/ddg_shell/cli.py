@@ -1,9 +1,9 @@
 """Command line: ``ddg-shell demo``, ``ddg-shell validate [SUITE] [--level quick|full] [--out DIR]``, ``ddg-shell view``.
 
-Validation suites live in the source tree's ``validation/`` folder (one
-module per thesis chapter, each exposing ``run(level, out_dir) -> SuiteResult``);
-``validate`` runs them and writes the summary ``DIR/index.md`` (``post.index``);
-they are found next to the installed package of an editable install.
+Validation suites are the modules of ``ddg_shell.validation`` (one per
+thesis chapter, each exposing ``run(level, out_dir) -> SuiteResult``);
+``validate`` runs them and writes the summary ``DIR/index.md`` (``post.index``).
+They ship inside the package, so an installed wheel runs them too.
 
 Input errors (a missing file, an unknown suite or field, a bad option value,
 a mesh size that would make too many triangles) print one line
@@ -14,7 +14,7 @@ traceback; a failed validation check exits with status 1.
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
 import logging
 import sys
 import time
@@ -37,7 +37,7 @@ class _Parser(argparse.ArgumentParser):
 
 @dataclass(frozen=True)
 class Suite:
-    """A validation suite: its module file in ``validation/`` and rough run times (s) per level on 2 cores.
+    """A validation suite: its module in ``ddg_shell.validation`` and rough run times (s) per level on 2 cores.
 
     Quick times measured on this machine on 2026-12-17 at load 2-4 (reports/quick/index.md); full times from the
     chapters' reports (ch4 and ch5 full runs were split over background processes).  ch3's full
@@ -51,29 +51,17 @@ class Suite:
 
 
 SUITES = {
-    "ch2": Suite("ch2_verification.py", 60, 3600),
-    "ch3": Suite("ch3_photoactive.py", 1110, 14400),
-    "ch4": Suite("ch4_tape_spring.py", 90, 7200),
-    "ch5": Suite("ch5_topopt.py", 230, 7200),
-    "ch6": Suite("ch6_neb.py", 140, 3600),
-    "stability": Suite("stability.py", 20, 900),
+    "ch2": Suite("ch2_verification", 60, 3600),
+    "ch3": Suite("ch3_photoactive", 1110, 14400),
+    "ch4": Suite("ch4_tape_spring", 90, 7200),
+    "ch5": Suite("ch5_topopt", 230, 7200),
+    "ch6": Suite("ch6_neb", 140, 3600),
+    "stability": Suite("stability", 20, 900),
 }
 
 
-def _validation_dir() -> Path:
-    return Path(__file__).resolve().parents[2] / "validation"
-
-
 def _load_suite(name: str):
-    path = _validation_dir() / SUITES[name].module
-    if not path.exists():
-        raise UsageError(f"validation suite {name!r} not found at {path}; the suites ship with the source "
-                         "tree: clone the repository and install it with `pip install -e .`")
-    spec = importlib.util.spec_from_file_location(f"ddg_validation_{name}", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses and pickling look the module up by name
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module(f"ddg_shell.validation.{SUITES[name].module}")
 
 
 def _cmd_demo(args) -> int:
@@ -87,8 +75,7 @@ def _cmd_validate(args) -> int:
     from .post.index import collect, write_index
 
     level = "quick" if args.quick else args.level
-    available = [name for name, suite in SUITES.items() if (_validation_dir() / suite.module).exists()]
-    names = available if args.suite in (None, "all") else [args.suite]
+    names = list(SUITES) if args.suite in (None, "all") else [args.suite]
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")

@@ -10,7 +10,7 @@ Poisson's ratio (not given by the spec): ``NU = 0.49``.  Liquid-crystal
 elastomers are rubbery networks, nearly incompressible, so the plane-stress
 Poisson's ratio is close to 1/2; 0.49 is the value the thesis itself uses for
 its other elastomer (the PVS cap of chapter 6) and keeps ``Material``'s
-``nu < 0.5``.  ``validation/ch3_photoactive.py`` shows how the critical
+``nu < 0.5``.  ``ddg_shell.validation.ch3_photoactive`` shows how the critical
 intensity changes with ``nu``.
 
 Supports at the centre (``support``):

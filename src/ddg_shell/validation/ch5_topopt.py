@@ -1,7 +1,7 @@
 """Spec chapter 5 and appendix D: two-state topology optimization of a tape-spring boom.
 
 Run as ``ddg-shell validate ch5 [--level quick|full] [--out DIR]`` (the CLI calls
-``run(level, out_dir)``) or ``python validation/ch5_topopt.py --level full --cells KEY,KEY``
+``run(level, out_dir)``) or ``python -m ddg_shell.validation.ch5_topopt --level full --cells KEY,KEY``
 to run a subset of cells.  Writes ``DIR/ch5/report.md`` with tables next to the
 spec's, top-view density images, folded shapes, optimization histories, the
 compliance-moment plot and the per-(V_f, d) galleries.  Cells are optimized by
@@ -405,7 +405,7 @@ def spec_table_5_2() -> dict:
     from ddg_shell.references.targets import thesis_targets_path
 
     spec_txt = (thesis_targets_path().parent / "thesis.txt")
-    candidates = [spec_txt, Path(__file__).resolve().parents[2] / "shared" / "spec" / "thesis.txt",
+    candidates = [spec_txt, Path(__file__).resolve().parents[4] / "shared" / "spec" / "thesis.txt",
                   Path("/work/shared/spec/thesis.txt")]
     text = next((p.read_text() for p in candidates if p.exists()), "")
     start = text.find("Table 5.2:")

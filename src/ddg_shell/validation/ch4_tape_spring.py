@@ -56,7 +56,7 @@ continuation checkpoint after every converged step
 there is reused and an interrupted one resumes from its last converged step,
 both only for the same problem (mesh, material, constraints, range and
 schedule: a saved branch of another problem raises ``CheckpointMismatch``);
-``DDG_SHELL_RESUME=discard`` recomputes and overwrites them.  ``python validation/ch4_tape_spring.py branch ...`` computes one
+``DDG_SHELL_RESUME=discard`` recomputes and overwrites them.  ``python -m ddg_shell.validation.ch4_tape_spring branch ...`` computes one
 branch (to run meshes in separate processes); see ``main``.  CPU time of the
 full level (measured, one thread): opposite h = 2 / 1.4 / 1 / 0.7 mm, load and
 unload, 100 / 175 / 355 / 835 s; equal sense h = 1.4 mm: default solver 480 s
@@ -67,9 +67,9 @@ about 40 minutes in all.  A shared 2-core machine stretches that to two
 hours or more in one process (wall time at a quarter of a core), so run the
 parts in parallel, each under an hour there, and assemble:
 
-    python validation/ch4_tape_spring.py branch opposite 0.7 --out DIR   # one process each
-    python validation/ch4_tape_spring.py branch opposite 1 --out DIR
-    python validation/ch4_tape_spring.py branch opposite 2 --out DIR     # then 1.4, equal 1.4, symmetric 2
+    python -m ddg_shell.validation.ch4_tape_spring branch opposite 0.7 --out DIR   # one process each
+    python -m ddg_shell.validation.ch4_tape_spring branch opposite 1 --out DIR
+    python -m ddg_shell.validation.ch4_tape_spring branch opposite 2 --out DIR     # then 1.4, equal 1.4, symmetric 2
     DDG_SHELL_RESUME=1 ddg-shell validate ch4 --level full --out DIR
 """
 
@@ -1407,7 +1407,7 @@ def write_report(out: Path, level: str, elapsed: float, checks: list[Check], sec
 
 # ----------------------------------------------------------------------------- one branch from the command line
 def main(argv=None) -> int:
-    """``python validation/ch4_tape_spring.py branch {opposite,equal} H --out DIR``: compute one mesh's branches.
+    """``python -m ddg_shell.validation.ch4_tape_spring branch {opposite,equal} H --out DIR``: compute one mesh's branches.
 
     Saves ``DIR/ch4/branch_*.npz`` exactly as ``run`` would (opposite: load to
     90° and unload; equal: the full-level range), so that a later
