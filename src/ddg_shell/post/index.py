@@ -15,7 +15,7 @@ from pathlib import Path
 from ..checkpoint import atomic_write_text
 from .report import Column, SuiteResult, markdown_table
 
-INDEX_COLUMNS = [Column("suite", "suite"), Column("case", "case"), Column("reference", "reference"),
+INDEX_COLUMNS = [Column("suite", "suite"), Column("case", "case"), Column("basis", "basis"), Column("reference", "reference"),
                  Column("ours", "ours"), Column("rel_error", "rel. error", "+.2%"), Column("mesh", "mesh"),
                  Column("seconds", "time [s]", ".1f"), Column("verdict", "verdict")]
 
@@ -26,9 +26,10 @@ def index_rows(results: list[SuiteResult], root: Path) -> list[dict]:
     for result in results:
         link = f"[{result.name}]({Path(os.path.relpath(result.report, root)).as_posix()})"
         for check in result.checks:
-            rows.append(dict(suite=link, case=check.name, reference=check.criterion, ours=check.measured,
+            rows.append(dict(suite=link, case=check.name, basis=check.basis or None, reference=check.criterion,
+                             ours=check.measured,
                              rel_error=check.rel_error, mesh=check.mesh or None, seconds=check.seconds,
-                             verdict=f"**{check.verdict}**" if check.passed is False else check.verdict))
+                             verdict=f"**{check.verdict}**" if check.failed else check.verdict))
     return rows
 
 
@@ -36,7 +37,9 @@ def summary_line(results: list[SuiteResult]) -> str:
     """``"41 pass, 2 fail, 3 not run"`` over every check of ``results``."""
     checks = [c for r in results for c in r.checks]
     counts = {word: sum(c.verdict == word for c in checks) for word in ("PASS", "FAIL", "not run")}
-    return f"{counts['PASS']} pass, {counts['FAIL']} fail, {counts['not run']} not run"
+    informative = sum(not c.gated and c.passed is False for c in checks)
+    return (f"{counts['PASS']} pass, {counts['FAIL']} fail, {counts['not run']} not run"
+            + (f", {informative} informative failure{'s' * (informative != 1)} (not gated)" if informative else ""))
 
 
 def collect(root: Path, order) -> tuple[list[SuiteResult], dict]:
@@ -69,7 +72,9 @@ def write_index(root: Path, results: list[SuiteResult], levels: dict, total_s: f
         f"# ddg_shell validation (level {', '.join(f'`{k}`' for k in kinds)})", "",
         f"{timing}; {summary_line(results)}. "
         "A verdict compares the measured value with the acceptance bound of the chapter's issue; "
-        "'not run' means the level does not include the mesh or case the check needs.", "",
+        "'not run' means the level does not include the mesh or case the check needs; "
+        "an informative check (a ruling's 'a failure here is informative') shows its verdict but does not gate. "
+        "The basis column says what each value is compared with.", "",
         suites, "", "## Every case", "", markdown_table(index_rows(results, root), INDEX_COLUMNS), ""])
     atomic_write_text(root / "index.md", text)
     return text

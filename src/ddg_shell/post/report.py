@@ -35,6 +35,9 @@ def relative_error(value, reference):
     return value / reference - 1.0
 
 
+BASES = ("closed form", "second method", "published", "physics", "calibrated-then-predicted", "budget")
+
+
 @dataclass
 class Check:
     """An acceptance check: ``passed`` is True/False, or None when the run did not reach the mesh it needs.
@@ -42,6 +45,12 @@ class Check:
     ``reference`` and ``value`` (optional numbers, same unit) give the
     summary index its relative-error column; ``mesh`` (e.g. "2,145 vertices")
     and ``seconds`` (run time of the case) its size and time columns.
+    ``basis`` names what the value is compared with, for the index's
+    "basis" column: one of ``BASES`` ("closed form", "second method",
+    "published", "physics", "calibrated-then-predicted", "budget").
+    ``gated=False`` marks an informative check (a ruling says "a failure here
+    is informative"): its verdict is shown (``FAIL (informative)``) but does
+    not fail the suite or the exit status.
     """
 
     name: str
@@ -53,10 +62,22 @@ class Check:
     value: float | None = None
     mesh: str = ""
     seconds: float | None = None
+    basis: str = ""
+    gated: bool = True
+
+    def __post_init__(self):
+        if self.basis and self.basis not in BASES:
+            raise ValueError(f"Check {self.name!r}: basis {self.basis!r} is not one of {BASES}")
 
     @property
     def verdict(self) -> str:
-        return {True: "PASS", False: "FAIL", None: "not run"}[self.passed]
+        word = {True: "PASS", False: "FAIL", None: "not run"}[self.passed]
+        return word if self.gated or self.passed is None else f"{word} (informative)"
+
+    @property
+    def failed(self) -> bool:
+        """True when this check fails the suite: a gated check that ran and did not pass."""
+        return self.gated and self.passed is False
 
     @property
     def rel_error(self) -> float | None:
@@ -70,7 +91,7 @@ class Check:
 class SuiteResult:
     """What a validation suite's ``run`` returns: its checks, run time (s) and report path.
 
-    Truthy when no check failed (checks that were not run do not count).
+    Truthy when no gated check failed (checks that were not run and informative checks do not count).
     """
 
     name: str
@@ -80,7 +101,7 @@ class SuiteResult:
 
     @property
     def passed(self) -> bool:
-        return all(c.passed is not False for c in self.checks)
+        return not any(c.failed for c in self.checks)
 
     def __bool__(self) -> bool:
         return self.passed

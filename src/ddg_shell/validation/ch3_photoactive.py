@@ -414,7 +414,7 @@ def calibration_section(out, lv, targets, table_results, timer):
     except (RuntimeError, ValueError) as err:
         check = Check("Table 3.1 calibrate-then-predict (t / R fitted on flat psi = 0)",
                       f"every predicted entry within {100 * PREDICT_TOL:.0f} % of the spec", f"no fit: {err}", False,
-                      "calibrated-then-predicted")
+                      "calibrated-then-predicted", basis="calibrated-then-predicted", gated=False)
         timer.add("Table 3.1 calibrate-then-predict", t0)
         return ["## 4b. Table 3.1: calibrate-then-predict", f"The fit of t / R failed: {err}", ""], [check]
     t_fit = fit.parameter
@@ -442,7 +442,8 @@ def calibration_section(out, lv, targets, table_results, timer):
                   + ", ".join(f"{100 * e[3]:+.0f}%" for e in predicted), passed,
                   "calibrated-then-predicted (one parameter fitted on one entry; flat psi=15..60, then cap psi=0..60)",
                   reference=float(worst[2]), value=float(worst[1]),
-                  mesh=f"{meshes['flat'].n_vertices:,} / {meshes['cap'].n_vertices:,} vertices")
+                  mesh=f"{meshes['flat'].n_vertices:,} / {meshes['cap'].n_vertices:,} vertices",
+                  basis="calibrated-then-predicted", gated=False)  # the ruling: "a failure here is informative"
     k0 = 1.0 / scenes.CURVATURE_RADIUS
     ritz = {g: ritz_reference(scenes.NU, t_fit, k) for g, k in (("flat", 0.0), ("cap", k0))}
     verdict = (f"**The spec's Table 3.1 corresponds to a film of t / R = {t_fit:.4f} (t = {1e4 * t_fit:.0f} um "
