@@ -78,7 +78,7 @@ def test_index_rows_and_verdicts(tmp_path):
     result.save(tmp_path / "ch2" / "result.json", "quick")
     again, levels = collect(tmp_path, ["ch2", "ch3"])
     assert levels == {"ch2": "quick"} and again[0].checks == checks and write_index(tmp_path, again, levels, 12.0) == text
-    assert "| [ch2](ch2/report.md) | cantilever | w/w_ref within 1 % | 0.95 % | +0.95% | 248 vertices | 0.4 | PASS |" \
+    assert "| [ch2](ch2/report.md) | cantilever | — | w/w_ref within 1 % | 0.95 % | +0.95% | 248 vertices | 0.4 | PASS |" \
         in text
 
 
