@@ -35,7 +35,7 @@ def relative_error(value, reference):
     return value / reference - 1.0
 
 
-BASES = ("closed form", "second method", "published", "physics", "calibrated-then-predicted", "budget")
+BASES = ("closed form", "second method", "published", "physics", "calibrated-then-predicted", "budget", "robustness")
 
 
 @dataclass
@@ -47,7 +47,9 @@ class Check:
     and ``seconds`` (run time of the case) its size and time columns.
     ``basis`` names what the value is compared with, for the index's
     "basis" column: one of ``BASES`` ("closed form", "second method",
-    "published", "physics", "calibrated-then-predicted", "budget").
+    "published", "physics", "calibrated-then-predicted", "budget", and
+    "robustness": the solver keeps its convergence promise, or refuses bad
+    input clearly, on a hostile case).
     ``gated=False`` marks an informative check (a ruling says "a failure here
     is informative"): its verdict is shown (``FAIL (informative)``) but does
     not fail the suite or the exit status.

@@ -403,19 +403,20 @@ def error_check(name: str, rows: list, n_vertices: int, limit: float, against: s
     row = row_near(rows, n_vertices)
     criterion = f"{against}: {quantity} < {100 * limit:g} % at ~{n_vertices:,} vertices"
     if row is None:
-        return Check(name, criterion, "no mesh of that size at this level", None)
+        return Check(name, criterion, "no mesh of that size at this level", None, basis=BASIS[against])
     converged = row.get("converged", True)
     passed = bool(converged and row["rel_err"] < limit)
     measured = f"{100 * row['rel_err']:.3f} % at {row['n_verts']:,} vertices" + ("" if converged else
                                                                                   ", Newton NOT CONVERGED")
     return Check(name, criterion, measured, passed, "" if passed else note, reference=1.0, value=row["ratio"],
-                 mesh=f"{row['n_verts']:,} vertices", seconds=row["time"])
+                 mesh=f"{row['n_verts']:,} vertices", seconds=row["time"], basis=BASIS[against])
 
 
 EULER_BERNOULLI = "vs Euler-Bernoulli (closed form, L_eff)"
 BEAM_ENERGY = "vs beam energy P^2 L_eff^3 / (6 E I) (closed form)"
 W_REF = "vs published w_ref = 1.82488e-5 (Cirak et al.)"
 KIRCHHOFF = "vs Kirchhoff plate P R_eff^2 / (16 pi D) (closed form)"
+BASIS = {EULER_BERNOULLI: "closed form", BEAM_ENERGY: "closed form", W_REF: "published", KIRCHHOFF: "closed form"}
 
 
 def strip_checks(patch: list, cantilever: list) -> list:
@@ -430,7 +431,7 @@ def strip_checks(patch: list, cantilever: list) -> list:
               f"{finest['W_stretch_beam'] / finest['W_bend']:.1e}): W_stretch/W_bend < 1e-5 on every mesh",
               f"max {worst['stretch_over_bend']:.2e} ({worst['n_verts']:,} vertices); finest mesh W_stretch "
               f"{finest['W_stretch']:.3e} vs continuum {finest['W_stretch_beam']:.3e}",
-              bool(worst["stretch_over_bend"] < 1e-5)),
+              bool(worst["stretch_over_bend"] < 1e-5), basis="closed form"),
     ]
 
 
@@ -468,18 +469,20 @@ def plate_checks(rows: list, order: float) -> list:
                     "no mesh of that size" if near is None else f"{near['ratio']:.5f} at {near['n_verts']:,} vertices",
                     None if near is None else bool(near["ratio"] >= 0.99 and near["converged"]),
                     **({} if near is None else dict(reference=1.0, value=near["ratio"],
-                                                    mesh=f"{near['n_verts']:,} vertices", seconds=near["time"]))),
+                                                    mesh=f"{near['n_verts']:,} vertices", seconds=near["time"])),
+                    basis="closed form"),
               Check("clamped plate: monotone convergence in the asymptotic range",
                     f"{KIRCHHOFF}: w_num/w_ana increases with every refinement from the start of the asymptotic "
                     f"range (the coarsest mesh from which every step's local order lies within a factor 2 of the "
                     f"fitted p) on, over at least {ASYMPTOTIC_MIN_MESHES} meshes",
                     f"asymptotic from {rows[start]['n_verts']:,} vertices (local orders {steps}; p = {order:.2f}): "
                     + " -> ".join(f"{r:.4f}" for r in ratios), monotone,
-                    "" if monotone else f"not monotone, or fewer than {ASYMPTOTIC_MIN_MESHES} meshes in the range"),
+                    "" if monotone else f"not monotone, or fewer than {ASYMPTOTIC_MIN_MESHES} meshes in the range",
+                    basis="closed form"),
               Check("clamped plate: observed order",
                     f"{KIRCHHOFF}: least-squares order of the last 4 meshes in [0.7, 1.5] (theory: O(h), the band "
                     "clamp's first-order offset)", f"p = {order:.2f}",
-                    bool(0.7 <= order <= 1.5) if np.isfinite(order) else None)]
+                    bool(0.7 <= order <= 1.5) if np.isfinite(order) else None, basis="closed form")]
     return checks
 
 
@@ -493,7 +496,8 @@ def cylinder_checks(rows: list, compare: list, refined: list) -> list:
             error_check(other, refined, 23_794, 0.02, W_REF), error_check(other, refined, 93_891, 0.005, W_REF),
             Check("pinched cylinder: 1/8 model = full model", "vs a second method (the full model on the same "
                   "mirrored mesh): abs(w) agrees to 1e-5", f"max difference {diff:.1e} over {len(compare)} meshes"
-                  + ("" if converged else ", a Newton solve NOT CONVERGED"), bool(converged and diff < 1e-5))]
+                  + ("" if converged else ", a Newton solve NOT CONVERGED"), bool(converged and diff < 1e-5),
+                  basis="second method")]
 
 
 def newton_line(all_rows: dict) -> str:
@@ -556,7 +560,8 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     elapsed = time.perf_counter() - t_start
     if level == "quick":
         all_checks.append(Check("quick level run time", f"run-time budget (not a reference comparison): < "
-                                f"{QUICK_BUDGET_S:.0f} s", f"{elapsed:.0f} s", bool(elapsed < QUICK_BUDGET_S)))
+                                f"{QUICK_BUDGET_S:.0f} s", f"{elapsed:.0f} s", bool(elapsed < QUICK_BUDGET_S),
+                                basis="budget"))
     solver_tables = [(name, write_table(rows, SOLVER_COLS, out / f"solver_{slug(name)}"))
                      for name, rows in solver_rows.items()]
     write_report(out, level, elapsed, all_checks, sections, solver_tables, newton_line(solver_rows))

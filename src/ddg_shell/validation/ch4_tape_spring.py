@@ -1108,21 +1108,24 @@ def opposite_checks(best, fold, load, lv, ch4, refs) -> list[Check]:
     checks = [
         Check("opposite: peak moment", f"within {lv.peak_rtol:.0%} of {opp['peak_moment_Nmm']} N mm",
               f"{best['peak']:.1f} N mm ({relative_error(best['peak'], opp['peak_moment_Nmm']):+.1%})",
-              _within(best["peak"], opp["peak_moment_Nmm"], lv.peak_rtol), f"h = {best['h']:g} mm"),
+              _within(best["peak"], opp["peak_moment_Nmm"], lv.peak_rtol), f"h = {best['h']:g} mm",
+              basis="published"),
         Check("opposite: angle of the peak", f"within 2° of {opp['peak_theta_deg']}°",
-              f"{best['theta_peak']:.2f}°", abs(best["theta_peak"] - opp["peak_theta_deg"]) <= 2.0),
+              f"{best['theta_peak']:.2f}°", abs(best["theta_peak"] - opp["peak_theta_deg"]) <= 2.0, basis="published"),
         Check("opposite: plateau vs Wuest Maxwell", f"mean over {lv.plateau[0]:g}-{lv.plateau[1]:g}° within "
               f"{lv.plateau_rtol:.0%} of M* = {mx:.2f} N mm", f"{best['plateau']:.2f} N mm "
-              f"({relative_error(best['plateau'], mx):+.1%})", _within(best["plateau"], mx, lv.plateau_rtol)),
+              f"({relative_error(best['plateau'], mx):+.1%})", _within(best["plateau"], mx, lv.plateau_rtol),
+              basis="closed form"),
         Check("opposite: every station converged", "no step given up", f"{best['steps']} steps, "
-              f"{best['subdivisions']} subdivided", bool(best["completed"])),
+              f"{best['subdivisions']} subdivided", bool(best["completed"]), basis="physics"),
     ]
     if load.theta[-1] >= 90.0 - 1e-9:
         checks += [
             Check("fold: κ_l in the fold", "within 10% of 1/R", f"{fold.kappa_l_fold:.4f} 1/mm "
-                  f"({relative_error(fold.kappa_l_fold, k_fold):+.1%})", _within(fold.kappa_l_fold, k_fold, 0.10)),
+                  f"({relative_error(fold.kappa_l_fold, k_fold):+.1%})", _within(fold.kappa_l_fold, k_fold, 0.10),
+                  basis="closed form"),
             Check("fold: κ_t at the fold centre", "abs(κ_t) < 10% of 1/R", f"{fold.kappa_t_centre:+.4f} 1/mm",
-                  bool(abs(fold.kappa_t_centre) < 0.1 * k_fold)),
+                  bool(abs(fold.kappa_t_centre) < 0.1 * k_fold), basis="closed form"),
         ]
     return checks
 
@@ -1180,22 +1183,22 @@ def equal_checks(eq: Branch, target: dict) -> list[Check]:
         Check("equal: one discrete drop between 2 and 5°", f"exactly one one-step fall > {DROP_FRACTION:.0%} of the "
               "peak, at 2-5°", f"{d.size} such drop(s); largest fall {eq.M[fall] - e['after_fall']:.1f} N mm "
               f"({(eq.M[fall] - e['after_fall']) / Mp:.0%} of the peak) at {eq.theta[fall]:.2f}°",
-              bool(d.size == 1 and 2.0 <= eq.theta[d[0]] <= 5.0)),
+              bool(d.size == 1 and 2.0 <= eq.theta[d[0]] <= 5.0), basis="published"),
         Check("equal: peak moment", f"within 15% of {target['peak_moment_Nmm']} N mm",
               f"{Mp:.1f} N mm ({relative_error(Mp, target['peak_moment_Nmm']):+.1%}) at {e['theta_peak']:.2f}°",
-              _within(Mp, target["peak_moment_Nmm"], 0.15)),
+              _within(Mp, target["peak_moment_Nmm"], 0.15), basis="published"),
         Check("equal: moment after the drop", f"within 20% of {target['post_drop_Nmm']} N mm, just after the first "
               "discrete drop",
               f"{e['after_drop']:.1f} N mm ({relative_error(e['after_drop'], target['post_drop_Nmm']):+.1%})" if d.size
               else f"no discrete drop (after the largest one-step fall: {e['after_fall']:.1f} N mm)",
-              _within(e["after_drop"], target["post_drop_Nmm"], 0.20)),
+              _within(e["after_drop"], target["post_drop_Nmm"], 0.20), basis="published"),
         Check("equal: moment at 24°", f"within 20% of {target['moment_at_24deg_Nmm']} N mm",
               f"{e['at24']:.1f} N mm ({relative_error(e['at24'], target['moment_at_24deg_Nmm']):+.1%})"
               if np.isfinite(e["at24"]) else f"not reached (tracking ended at {e['end_theta']:.2f}°)",
-              _within(e["at24"], target["moment_at_24deg_Nmm"], 0.20)),
+              _within(e["at24"], target["moment_at_24deg_Nmm"], 0.20), basis="published"),
         Check("equal: tracked past the drop to 24°", "as far as the solver goes, at least to 24° (the thesis' end)",
               f"ended at {e['end_theta']:.3f}°: {eq.reason}; {eq.failed_solves} failed (halved) steps",
-              bool(e["end_theta"] >= 24.0 - 1e-9)),
+              bool(e["end_theta"] >= 24.0 - 1e-9), basis="published"),
     ]
 
 
@@ -1382,7 +1385,7 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     elapsed = time.perf_counter() - t_start
     if level == "quick":
         checks.append(Check("quick level run time", f"< {QUICK_BUDGET_S:.0f} s", f"{elapsed:.0f} s",
-                            elapsed < QUICK_BUDGET_S))
+                            elapsed < QUICK_BUDGET_S, basis="budget"))
     write_report(out, level, elapsed, checks, sections)
     for c in checks:
         print(f"  {c.verdict:4s}  {c.name}: {c.measured} ({c.criterion})")

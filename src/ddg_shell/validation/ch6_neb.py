@@ -502,7 +502,7 @@ def acceptance(canon, sweeps, skipped, level, targets, limit=None) -> tuple[list
         numbers[f"reduction_{opt}"] = reduction
         checks.append(Check(f"non-axisymmetric below axisymmetric ({opt}, h = {h:g})", "reduction 15-35 % (spec 25 %)",
                             f"{axi.barrier:.3f} -> {fold.barrier:.3f} mJ: {100 * reduction:.1f} %",
-                            0.15 <= reduction <= 0.35, f"{axi.cap.mesh.n_vertices} vertices"))
+                            0.15 <= reduction <= 0.35, f"{axi.cap.mesh.n_vertices} vertices", basis="published"))
     for seed, opt, h, key in (("axisymmetric", "quickmin", h_qm, "axisymmetric_quickmin"),
                               ("biased", "quickmin", h_qm, "non_axisymmetric_quickmin"),
                               ("biased", "fire", h_fine, "non_axisymmetric_fire"),
@@ -511,25 +511,26 @@ def acceptance(canon, sweeps, skipped, level, targets, limit=None) -> tuple[list
         rel = relative_error(r.barrier, b[key])
         checks.append(Check(f"barrier {seed} ({opt}, h = {h:g}, {r.cap.mesh.n_vertices} v)",
                             f"within 15 % of {b[key]} mJ ({key})", f"{r.barrier:.3f} mJ ({100 * rel:+.1f} %)",
-                            abs(rel) <= 0.15, **_case(r, b[key])))
+                            abs(rel) <= 0.15, **_case(r, b[key]), basis="published"))
     thick = {r.cap.params["t"]: r for r in sweeps if np.isclose(np.degrees(r.cap.params["theta"]), THETA_DEG)}
     ts = targets["thickness_sweep_fire"]
     for t, ref in zip(ts["t_mm"], ts["barrier_mJ"]):
         r = thick.get(float(t))
         measured = "no everted state" if r is None else f"{r.barrier:.3f} mJ ({100 * relative_error(r.barrier, ref):+.1f} %)"
         checks.append(Check(f"thickness sweep t = {t:g} mm", f"within 20 % of {ref} mJ", measured,
-                            r is not None and abs(relative_error(r.barrier, ref)) <= 0.20, **_case(r, ref)))
+                            r is not None and abs(relative_error(r.barrier, ref)) <= 0.20, **_case(r, ref),
+                            basis="published"))
     if len(thick) >= 2:
         ts_, bs_ = np.array(sorted(thick)), np.array([thick[t].barrier for t in sorted(thick)])
         p = float(np.polyfit(np.log(ts_), np.log(bs_), 1)[0])
         numbers["thickness_exponent"] = p
         checks.append(Check("thickness exponent", "1 < p < 3 (fit of log E_max vs log t)", f"p = {p:.2f}",
-                            1.0 < p < 3.0))
+                            1.0 < p < 3.0, basis="physics"))
     depth = {round(np.degrees(r.cap.params["theta"]), 6): r for r in sweeps if np.isclose(r.cap.params["t"], T)}
     angles = sorted(depth)
     checks.append(Check("depth sweep monotone", "barrier increases with theta",
                         ", ".join(f"{a:g}: {depth[a].barrier:.3f}" for a in angles),
-                        len(angles) >= 2 and is_monotone([depth[a].barrier for a in angles])))
+                        len(angles) >= 2 and is_monotone([depth[a].barrier for a in angles]), basis="physics"))
     dsw = targets["depth_sweep_fire"]
     for theta, ref in zip(dsw["theta_deg"], dsw["barrier_mJ_ends"]):
         if ref is None or _monostable(skipped, theta):  # no everted state: in the depth table, not a check
@@ -537,7 +538,8 @@ def acceptance(canon, sweeps, skipped, level, targets, limit=None) -> tuple[list
         r = depth.get(float(theta))
         measured = "not run" if r is None else f"{r.barrier:.3f} mJ ({100 * relative_error(r.barrier, ref):+.1f} %)"
         checks.append(Check(f"depth sweep end theta = {theta:g} deg", f"about {ref} mJ (within 20 %)", measured,
-                            r is not None and abs(relative_error(r.barrier, ref)) <= 0.20, **_case(r, ref)))
+                            r is not None and abs(relative_error(r.barrier, ref)) <= 0.20, **_case(r, ref),
+                            basis="published"))
     if limit is not None:
         fine, th = limit["rows"][-1], limit["theory"]
         theta_c = 0.5 * (fine["lo"] + fine["hi"])
@@ -546,7 +548,7 @@ def acceptance(canon, sweeps, skipped, level, targets, limit=None) -> tuple[list
                             f"within {100 * THETA_C_TOL:g} % of shallow-shell theory's {th['theta_height']:.3f} deg "
                             "(its rise a_c^2 / 2R held)", f"{theta_c:.3f} deg ({100 * rel:+.2f} %)",
                             abs(rel) <= THETA_C_TOL, reference=th["theta_height"], value=theta_c,
-                            mesh=f"{fine['n_vertices']:,} vertices", seconds=fine["time"]))
+                            mesh=f"{fine['n_vertices']:,} vertices", seconds=fine["time"], basis="closed form"))
         theta_s, r45 = shallowest_depth(limit), depth.get(45.0)
         r = depth.get(theta_s)
         measured = ("no everted state" if _monostable(skipped, theta_s) else "not run") if r is None else \
@@ -555,18 +557,20 @@ def acceptance(canon, sweeps, skipped, level, targets, limit=None) -> tuple[list
         checks.append(Check(f"shallowest bistable depth theta = {theta_s:g} deg (theta_c + {SHALLOW_MARGIN_DEG:g})",
                             f"0 < E_max < E_max(45 deg) = {bound}", measured,
                             r is not None and r45 is not None and 0.0 < r.barrier < r45.barrier,
-                            **(dict(mesh=f"{r.cap.mesh.n_vertices:,} vertices", seconds=r.time) if r else {})))
+                            **(dict(mesh=f"{r.cap.mesh.n_vertices:,} vertices", seconds=r.time) if r else {}),
+                            basis="physics"))
     every = canon + [r for r in sweeps if r not in canon]
     uncertified = [r.name for r in every if not r.certified]
     checks.append(Check("saddles certified", "symmetry-reduced index 1: modulo the rotation of the fold about the "
                         "axis (axisymmetric bands: in the C6-invariant subspace)",
                         f"{len(every) - len(uncertified)} of {len(every)} certified"
                         + (f"; flagged: {', '.join(uncertified)}" if uncertified else ""), not uncertified,
-                        "raw full-space indices in the run table"))
+                        "raw full-space indices in the run table", basis="physics"))
     unconverged = [r.name for r in every if not r.result.converged]
     checks.append(Check("bands converged", "max sigma <= tol with the climbing image on",
                         f"{len(every) - len(unconverged)} of {len(every)}"
-                        + (f"; not converged: {', '.join(unconverged)}" if unconverged else ""), not unconverged))
+                        + (f"; not converged: {', '.join(unconverged)}" if unconverged else ""), not unconverged,
+                        basis="physics"))
     return checks, numbers
 
 

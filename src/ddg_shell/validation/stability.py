@@ -585,7 +585,7 @@ def bad_input_checks(rows: list[dict]) -> list[Check]:
     for outcome in ("accepted silently", "unclear"):
         names = [r["input"] for r in rows if r["outcome"] == outcome]
         out.append(Check(f"bad input: {outcome}", f"0 of {len(rows)} hostile inputs {outcome}", str(len(names)),
-                         not names, "; ".join(names)))
+                         not names, "; ".join(names), basis="robustness"))
     return out
 
 
@@ -655,7 +655,7 @@ def checks(rows: list[dict], spread: float) -> list[Check]:
         criterion = "Newton converged" + ("" if rescue is None else " (or, failing that, with load steps)")
         out.append(Check(f"{r['group']}: {r['case']}", criterion,
                          f"rel. error {r['rel_error']:.2e}, {r['iterations']} its, condition {r['condition']:.1e}",
-                         passed, r["note"], seconds=r["time_s"]))
+                         passed, r["note"], seconds=r["time_s"], basis="robustness"))
     out.append(Check("modulus scaling", "spread of w/w_ref over E = 1 ... 1e12 < 1e-6", f"{spread:.1e}",
-                     bool(spread < 1e-6)))
+                     bool(spread < 1e-6), basis="physics"))
     return out
