@@ -12,6 +12,9 @@ Conventions
 * ``adjacent_face[f, i]``: the face across edge ``i``, or -1.
 * ``chart``: optional (N, 2) flat parameter coordinates of the generator (used
   later for mass and filter operators); ``None`` when the mesh has none.
+* ``tags``: named node / edge / face sets (`ddg_shell.mesh.tags.Tag`): gmsh
+  physical groups read by ``read_mesh``, a generator's boundary groups; a tag
+  passes as a node set (``Clamp(mesh, mesh.tags["root"])``).
 
 The edge topology comes from scikit-fem's ``MeshTri`` (``t2f``, ``f2t``).
 """
@@ -24,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MeshError
+from .tags import as_tag
 
 
 class MeshQualityWarning(UserWarning):
@@ -81,12 +85,16 @@ class ShellMesh:
     check : bool
         Validate the mesh (finite positions, indices in range, no degenerate
         face, manifold and consistently oriented edges). Default True.
+    tags : dict of str -> Tag or node set, optional
+        Named parts (see `ddg_shell.mesh.tags`); node sets (indices or an (N,)
+        mask) become tags without edges or faces.
     """
 
     X: np.ndarray
     faces: np.ndarray
     chart: np.ndarray | None = None
     check: bool = True
+    tags: dict = field(default_factory=dict)
     opposite_vertex: np.ndarray = field(init=False, repr=False)
     adjacent_face: np.ndarray = field(init=False, repr=False)
     edges: np.ndarray = field(init=False, repr=False)
@@ -119,6 +127,9 @@ class ShellMesh:
             self.chart = chart
         if self.check:
             self._validate_geometry()
+        if not isinstance(self.tags, dict):
+            raise MeshError(f"tags must be a dict of name -> node set; got {type(self.tags).__name__}")
+        self.tags = {name: as_tag(value, faces, len(X), name) for name, value in self.tags.items()}
         self._build_topology()
         if self.check:
             self._warn_quality()
@@ -238,9 +249,10 @@ class ShellMesh:
         """A copy without vertices that belong to no face (indices compacted)."""
         keep = np.zeros(self.n_vertices, dtype=bool)
         keep[self.faces.ravel()] = True
-        new_index = np.cumsum(keep) - 1
+        new_index = np.where(keep, np.cumsum(keep) - 1, -1)
         chart = None if self.chart is None else self.chart[keep]
-        return ShellMesh(self.X[keep], new_index[self.faces], chart=chart, check=self.check if check is None else check)
+        return ShellMesh(self.X[keep], new_index[self.faces], chart=chart, check=self.check if check is None else check,
+                         tags=self._renumbered_tags(new_index))
 
     def merge_duplicate_vertices(self, tol: float = 1e-10) -> "ShellMesh":
         """A copy with coincident vertices (closer than ``tol`` x size) merged; collapsed faces are dropped."""
@@ -249,8 +261,15 @@ class ShellMesh:
             target[target == target[b]] = target[a]
         faces = target[self.faces]
         ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-        loose = ShellMesh(self.X, faces[ok], chart=self.chart, check=False)
+        face_map = np.where(ok, np.cumsum(ok) - 1, -1)
+        loose = ShellMesh(self.X, faces[ok], chart=self.chart, check=False,
+                          tags=self._renumbered_tags(target, face_map))
         return loose.without_unreferenced(check=self.check)
+
+    def _renumbered_tags(self, vertex_map: np.ndarray, face_map: np.ndarray | None = None) -> dict:
+        """The tags under ``vertex_map[old] = new`` (and ``face_map``); tags left empty are dropped."""
+        renumbered = {name: tag.renumbered(vertex_map, face_map) for name, tag in self.tags.items()}
+        return {name: tag for name, tag in renumbered.items() if tag is not None}
 
     def _build_topology(self):
         from skfem import MeshTri
@@ -297,9 +316,10 @@ class ShellMesh:
 
     # ----------------------------------------------------------------- output
     def with_positions(self, X: np.ndarray) -> "ShellMesh":
-        """A mesh with the same faces and chart and new reference positions."""
-        return ShellMesh(X, self.faces, chart=self.chart, check=self.check)
+        """A mesh with the same faces, chart and tags and new reference positions."""
+        return ShellMesh(X, self.faces, chart=self.chart, check=self.check, tags=self.tags)
 
     def __repr__(self):
         chart = "" if self.chart is None else ", with chart"
-        return f"ShellMesh({self.n_vertices} vertices, {self.n_faces} faces{chart})"
+        tags = f", tags {sorted(self.tags)}" if self.tags else ""
+        return f"ShellMesh({self.n_vertices} vertices, {self.n_faces} faces{chart}{tags})"
