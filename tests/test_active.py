@@ -47,43 +47,6 @@ def test_nematic_kappa0_has_eigenvalues_one_and_minus_half_along_the_director(sm
     assert np.allclose(mixed[0] @ coeff, coeff, atol=1e-10)
 
 
-# ------------------------------------------------------------------ geometric derivatives
-def test_curvature_jacobian_matches_the_core_and_finite_differences(small_cap):
-    shell = ds.ShellEnergy(small_cap, ds.Material(1.0, 0.3, 0.01))
-    x = _perturbed(small_cap)
-    b, J = geometry.curvature_jacobian(x, small_cap)
-    assert np.allclose(b, shell.second_fundamental_form(x), atol=1e-14)
-    st, eps = geometry.stencils(small_cap), 1e-6
-    for f in (0, small_cap.n_faces // 2, small_cap.n_faces - 1):
-        for t in range(18):
-            v = st[f, t // 3]
-            if v < 0:
-                continue
-            xp, xm = x.copy(), x.copy()
-            xp[v, t % 3] += eps
-            xm[v, t % 3] -= eps
-            fd = (shell.second_fundamental_form(xp)[f] - shell.second_fundamental_form(xm)[f]) / (2 * eps)
-            assert np.allclose(fd, J[f, :, t], atol=1e-7)
-
-
-def test_normal_projection_derivatives(small_cap):
-    x = _perturbed(small_cap)
-    m = light.light_direction(0.5, 1.0)
-    c, g, H = geometry.normal_projection(x, small_cap.faces, m)
-    assert np.allclose(c, small_cap.face_normals(x) @ m)
-    eps = 1e-6
-    for f in (0, 7):
-        for t in range(9):
-            v = small_cap.faces[f, t // 3]
-            xp, xm = x.copy(), x.copy()
-            xp[v, t % 3] += eps
-            xm[v, t % 3] -= eps
-            cp, gp, _ = geometry.normal_projection(xp, small_cap.faces, m, 1)
-            cm, gm, _ = geometry.normal_projection(xm, small_cap.faces, m, 1)
-            assert abs((cp[f] - cm[f]) / (2 * eps) - g[f, t]) < 1e-7
-            assert np.allclose((gp[f] - gm[f]) / (2 * eps), H[f, :, t], atol=1e-6 * np.abs(H[f]).max())
-
-
 # ------------------------------------------------------------------ the coupled energy
 @pytest.mark.parametrize("nematic", [False, True])
 def test_coupled_energy_gradient_and_hessian_are_exact(small_cap, nematic):
@@ -108,6 +71,23 @@ def test_coupled_energy_gradient_and_hessian_are_exact(small_cap, nematic):
         xm[j] -= eps
         col = (model.gradient(xp.reshape(-1, 3)) - model.gradient(xm.reshape(-1, 3))).ravel() / (2 * eps)
         assert np.abs(col - Hd[:, j]).max() < 1e-6 * np.abs(Hd).max()
+
+
+def test_photoactive_density_is_the_shell_at_the_light_dependent_bstar_without_side_effects(small_cap):
+    """The form layer's photoactive density at x equals the passive shell evaluated at b*(x) = b_bar - I (m.n(x)) K0
+    (the definition, by a second route: numpy normals and ``set_bstar``); the model never writes the shell's b*."""
+    shell = ds.ShellEnergy(small_cap, ds.Material(1.0, 0.3, 0.05))
+    model = PhotoactiveShell(shell, intensity=2.0, psi=0.4, theta=0.7)
+    x = _perturbed(small_cap)
+    before = shell.bstar.copy()
+    energy, _, _ = model.evaluate(x, 2)
+    assert np.array_equal(shell.bstar, before)
+    n = np.cross(x[small_cap.faces[:, 1]] - x[small_cap.faces[:, 0]], x[small_cap.faces[:, 2]] - x[small_cap.faces[:, 0]])
+    c = (n / np.linalg.norm(n, axis=1, keepdims=True)) @ model.direction
+    passive = ds.ShellEnergy(small_cap, ds.Material(1.0, 0.3, 0.05))
+    passive.set_bstar(passive.reference_b - 2.0 * c[:, None] * kappa0.isotropic(small_cap))
+    assert energy == pytest.approx(passive.energy(x), rel=1e-13)
+    assert np.allclose(model.energy_parts(x), passive.energy_parts(x), rtol=1e-13)
 
 
 def test_zero_intensity_is_the_passive_shell_and_frozen_coupling_is_the_core(small_cap):

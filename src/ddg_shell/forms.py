@@ -223,9 +223,10 @@ class ShellEnergy(Form):
         return self._pattern
 
     # -------------------------------------------------------------- kernels
-    def _run(self, x, mode, face_energy=_EMPTY2, b_out=_EMPTY3, bstar=None, face_grad=_EMPTY18):
-        """One pass of the law's face loop at ``bstar`` (default ``self.bstar``); returns (stretching, bending,
-        gradient, Hessian)."""
+    def _run(self, x, mode, face_energy=_EMPTY2, b_out=_EMPTY3, bstar=None, face_grad=_EMPTY18, law=None,
+             face_data=_EMPTY00, params=None):
+        """One pass of the face loop of ``law`` (default ``self.law``, with ``params`` its parameter vector) at
+        ``bstar`` (default ``self.bstar``); returns (stretching, bending, gradient, Hessian)."""
         x = _check_positions(x, self.n_vertices)
         grad = np.zeros((self.n_vertices, 3)) if mode >= 1 else _EMPTY3
         if mode >= 2:
@@ -236,10 +237,11 @@ class ShellEnergy(Form):
             data = np.empty(0)
             block_pos = np.empty((0, 6, 6), dtype=np.int64)
             row_stride = np.empty(0, dtype=np.int64)
-        es, eb = self.law.kernel(
+        es, eb = (self.law if law is None else law).kernel(
             x, self.mesh.faces, self.mesh.opposite_vertex, self.mesh.adjacent_face, self._ref_edges,
             self.reference_metric, self.ainv, self.bstar if bstar is None else bstar, self._k_stretch, self._k_bend,
-            _EMPTY00, self._law_params, mode, grad, data, block_pos, row_stride, face_energy, b_out, face_grad,
+            face_data, self._law_params if params is None else params, mode, grad, data, block_pos, row_stride,
+            face_energy, b_out, face_grad,
         )
         hess = self.pattern.matrix(data) if mode >= 2 else None
         return es, eb, (grad if mode >= 1 else None), hess
@@ -247,6 +249,23 @@ class ShellEnergy(Form):
     def evaluate(self, x, order=2):
         es, eb, grad, hess = self._run(x, order)
         return es + eb, grad, hess
+
+    def evaluate_density(self, law: Density, x, order: int = 2, *, bstar=None, face_data=None):
+        """(stretching, bending, gradient, Hessian) of another density on this shell's mesh, rest state and weights.
+
+        For densities with their own face data or of the face normal (``n_q = 9``, e.g.
+        ``shell.photoactive``): ``law`` a ``Density`` (parameters from this shell's material and
+        ``law.values``), ``bstar`` (F, 3) its spontaneous curvature (default this shell's), ``face_data``
+        (F, P) its per-face data; gradient (N, 3) and Hessian (this shell's pattern) by ``order`` (else None).
+        """
+        if not isinstance(law, Density):
+            raise TypeError(f"law must be a ddg_shell.shell.Density; got {type(law).__name__}")
+        F = self.mesh.n_faces
+        bstar = None if bstar is None else self._as_b3(bstar, F)
+        face_data = _EMPTY00 if face_data is None else np.ascontiguousarray(face_data, dtype=np.float64)
+        if face_data.ndim != 2 or (face_data.size and face_data.shape[0] != F):
+            raise ValueError(f"face_data must have shape ({F}, P); got {face_data.shape}")
+        return self._run(x, order, bstar=bstar, law=law, face_data=face_data, params=law.parameters(self.material))
 
     # -------------------------------------------------------- read-outs
     def energy_parts(self, x) -> tuple[float, float]:
@@ -330,6 +349,17 @@ class ShellEnergy(Form):
         return np.sort(np.linalg.eigvals(a_inv @ _sym(self.second_fundamental_form(x))).real, axis=1)
 
 
+def load_scale(value, what: str = "load scale") -> float:
+    """``value`` as a finite float (a load's ``scale`` or magnitude); ``ValueError`` naming ``what`` otherwise."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a real number; got {value!r}") from None
+    if not np.isfinite(number):
+        raise ValueError(f"{what} must be finite; got {number}")
+    return number
+
+
 def _sym(m3):
     out = np.empty((len(m3), 2, 2))
     out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = m3[:, 0], m3[:, 1], m3[:, 1], m3[:, 2]
@@ -337,7 +367,7 @@ def _sym(m3):
 
 
 class NodalLoad(Form):
-    """Dead nodal forces: energy ``-sum_i f_i . (x_i - X_i)`` (the work of the loads from the reference).
+    """Dead nodal forces: energy ``-scale sum_i f_i . (x_i - X_i)`` (the work of the loads from the reference).
 
     Parameters
     ----------
@@ -346,6 +376,10 @@ class NodalLoad(Form):
         Loaded vertices (``constraints.node_indices``; a node listed twice is loaded twice).
     force : (3,) or (k, 3)
         Force per node (same for all, or one row per given node).
+
+    ``forces`` (N, 3) holds the forces at ``scale = 1``; load continuation sets
+    ``load.scale = value`` (a finite number, default 1, checked when the load is evaluated)
+    instead of changing ``forces``.
     """
 
     def __init__(self, mesh: ShellMesh, nodes, force):
@@ -355,6 +389,7 @@ class NodalLoad(Form):
         self.forces = np.zeros((self.n_vertices, 3))
         np.add.at(self.forces, nodes, force)
         self._origin = mesh.X  # the potential is measured from the reference (keeps round-off small)
+        self.scale = 1.0  # load factor multiplying ``forces``
 
     @classmethod
     def total(cls, mesh: ShellMesh, nodes, total_force, weights: str = "uniform") -> "NodalLoad":
@@ -398,11 +433,12 @@ class NodalLoad(Form):
 
     def evaluate(self, x, order=2):
         x = _check_positions(x, self.n_vertices)
-        energy = -float(np.einsum("ij,ij->", self.forces, x - self._origin))
-        return energy, (-self.forces.copy() if order >= 1 else None), None
+        scale = load_scale(self.scale, f"{type(self).__name__}.scale")
+        energy = -scale * float(np.einsum("ij,ij->", self.forces, x - self._origin))
+        return energy, (-scale * self.forces if order >= 1 else None), None
 
     def external_force(self):
-        return self.forces.copy()
+        return load_scale(self.scale, f"{type(self).__name__}.scale") * self.forces
 
 
 class Springs(Form):

@@ -32,8 +32,10 @@ finds stationary points (minima) of
 
     Pi(x) = E_shell(x; b*(x))
 
-with the exact gradient and Hessian of that composition (the terms through
-``d(m . n)/dx`` are added to the core's frozen-``b*`` derivatives).  Reasons:
+with the exact gradient and Hessian of that composition: the form layer's
+photoactive density (``ddg_shell.shell.photoactive``) takes the face normal
+from the geometry layer, so its derivatives through ``d(m . n)/dx`` come out
+of the shared assembler with the rest.  Reasons:
 
 * it is the thesis's problem: eq. 3.7 calls ``E + springs`` "the energy to
   minimize", and the analytic cylinder model (eqs. 3.4-3.6) minimizes over
@@ -61,50 +63,12 @@ readings differ by a few percent in curvature, see the chapter-3 report).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from ..forms import Form, ShellEnergy
-from ..materials import bending_density
+from ..shell.photoactive import photoactive
 from . import geometry, kappa0 as k0
 from .light import light_direction
-
-
-@numba.njit(cache=True)
-def _bending_terms(B, ainv, mu, lam, grad, hess):
-    """Per-face gradient (F, 3) and Hessian (F, 3, 3) of the core's bending density W_b at B = b - b*."""
-    for f in range(B.shape[0]):
-        bending_density(B[f, 0], B[f, 1], B[f, 2], ainv[f, 0], ainv[f, 1], ainv[f, 2], mu, lam, 2,
-                        grad[f], hess[f])
-
-
-@numba.njit(cache=True)
-def _scatter_coupling(data, block_pos, row_stride, stencil, u, dc, cc, coef, d2c):
-    """Add the light-coupling Hessian of every face to the core's CSR data array (in place).
-
-    Per face: ``u v^T + v u^T + cc v v^T + coef d2c`` with ``u`` (18) over the
-    bending stencil and ``v = dc`` (9) over the face's own vertices (slots 0-2);
-    positions follow the core's ``HessianPattern`` (``block_pos``, ``row_stride``).
-    """
-    for f in range(u.shape[0]):
-        for a in range(6):
-            va = stencil[f, a]
-            if va < 0:
-                continue
-            stride = row_stride[va]
-            for bb in range(3):  # columns: the face's own vertices
-                pos = block_pos[f, a, bb]
-                pos_t = block_pos[f, bb, a]
-                stride_t = row_stride[stencil[f, bb]]
-                for c in range(3):
-                    i = 3 * a + c
-                    for cc_ in range(3):
-                        j = 3 * bb + cc_
-                        val = u[f, i] * dc[f, j]
-                        if a < 3:
-                            val += 0.5 * (cc[f] * dc[f, i] * dc[f, j] + coef[f] * d2c[f, i, j])
-                        data[pos + c * stride + cc_] += val
-                        data[pos_t + cc_ * stride_t + c] += val
 
 
 class PhotoactiveShell(Form):
@@ -113,8 +77,8 @@ class PhotoactiveShell(Form):
     Parameters
     ----------
     shell : ShellEnergy
-        The passive shell (its ``reference_b`` is ``b_bar``); its ``bstar`` is
-        overwritten at every evaluation.
+        The passive shell with the Neo-Hookean law (its ``reference_b`` is ``b_bar``); its
+        mesh, rest state and weights are used, its ``bstar`` is left alone.
     kappa0 : (F, 3) array, optional
         Covariant unit spontaneous curvature ``K0`` (``kappa0.isotropic`` or
         ``kappa0.nematic``); default isotropic.
@@ -131,6 +95,8 @@ class PhotoactiveShell(Form):
                  theta: float = 0.0, direction=None, coupling: str = "variational"):
         if not isinstance(shell, ShellEnergy):
             raise TypeError("shell must be a ShellEnergy")
+        if shell.law.name != "neo_hookean":
+            raise ValueError(f"the photoactive density is Neo-Hookean; the shell's law is {shell.law.name!r}")
         if coupling not in ("variational", "frozen"):
             raise ValueError(f"coupling must be 'variational' or 'frozen'; got {coupling!r}")
         self.shell = shell
@@ -147,7 +113,6 @@ class PhotoactiveShell(Form):
         if direction is not None:
             self.set_light(direction=direction)
         self._frozen_c = None
-        self._stencil = np.ascontiguousarray(geometry.stencils(self.mesh))
 
     # ------------------------------------------------------------ parameters
     def set_light(self, intensity=None, psi=None, theta=None, direction=None):
@@ -166,8 +131,7 @@ class PhotoactiveShell(Form):
 
     def illumination(self, x) -> np.ndarray:
         """(F,) ``m . n`` on the current face normals (-1: face normal points at the light)."""
-        return geometry.normal_projection(np.asarray(x, dtype=np.float64).reshape(-1, 3), self.mesh.faces,
-                                          self.direction, 0)[0]
+        return self.mesh.face_normals(np.asarray(x, dtype=np.float64).reshape(-1, 3)) @ self.direction
 
     def bstar_of(self, c) -> np.ndarray:
         """(F, 3) spontaneous second fundamental form for per-face illumination ``c = m . n``."""
@@ -186,55 +150,25 @@ class PhotoactiveShell(Form):
         self._frozen_c = self.illumination(x) if c is None else np.asarray(c, dtype=np.float64).copy()
 
     # ------------------------------------------------------------ evaluation
-    def evaluate(self, x, order: int = 2):
-        x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
+    def _run(self, x, order: int):
+        """(stretching, bending, gradient, Hessian): the photoactive density (``shell.photoactive``: b*(n)
+        inside, exact derivatives from the geometry layer) or, frozen, the shell at the frozen ``b*``."""
         if self.coupling == "frozen":
             if self._frozen_c is None:
                 raise RuntimeError("coupling='frozen' needs freeze(x) before evaluation")
-            self.shell.set_bstar(self.bstar_of(self._frozen_c))
-            return self.shell.evaluate(x, order)
-        c, dc, d2c = geometry.normal_projection(x, self.mesh.faces, self.direction, order)
-        self.shell.set_bstar(self.bstar_of(c))
-        energy, grad, hess = self.shell.evaluate(x, order)
-        if order == 0 or self.intensity == 0.0 or not np.isfinite(energy):
-            return energy, grad, hess
-        I = self.intensity
-        if order >= 2:
-            b, Jb = geometry.curvature_jacobian(x, self.mesh)
-        else:
-            b = self.shell.second_fundamental_form(x)
-        gW, Q = self._density_terms(b - self.shell.bstar)
-        k_bend = self._bending_weights()
-        # d Pi / dc_f = I k_f (K0 . grad W): the light term of the gradient, over the face's 3 vertices
-        coef = I * k_bend * np.einsum("fk,fk->f", self.kappa0, gW)
-        dofs = (3 * self.mesh.faces[:, :, None] + np.arange(3)).reshape(-1)
-        grad = grad + np.bincount(dofs, weights=(coef[:, None] * dc).ravel(),
-                                  minlength=3 * self.n_vertices).reshape(-1, 3)
-        if order >= 2:
-            QK = np.einsum("fkl,fl->fk", Q, self.kappa0)
-            u = I * k_bend[:, None] * np.einsum("fkt,fk->ft", Jb, QK)  # (F, 18): cross term b <-> b*
-            cc = I * I * k_bend * np.einsum("fk,fk->f", self.kappa0, QK)
-            pattern = self.shell.pattern
-            _scatter_coupling(hess.data, pattern.block_pos, pattern.row_stride, self._stencil, u, dc, cc, coef, d2c)
-        return energy, grad, hess
+            return self.shell.evaluate_density(self.shell.law, x, order, bstar=self.bstar_of(self._frozen_c))
+        return self.shell.evaluate_density(photoactive(self.intensity, self.direction), x, order,
+                                           bstar=self.shell.reference_b, face_data=self.kappa0)
 
-    def _bending_weights(self) -> np.ndarray:
-        """(F,) bending weights ``A_e t^3 / 12 rho`` (the core's per-face factor of W_b)."""
-        s = self.shell
-        return s.face_area * s.thickness**3 / 12.0 * s.density
-
-    def _density_terms(self, B):
-        F = len(B)
-        grad, hess = np.zeros((F, 3)), np.zeros((F, 3, 3))
-        mat = self.shell.material
-        _bending_terms(np.ascontiguousarray(B), self.shell.ainv, mat.mu, mat.lam, grad, hess)
-        return grad, hess
+    def evaluate(self, x, order: int = 2):
+        es, eb, grad, hess = self._run(x, order)
+        return es + eb, grad, hess
 
     # ------------------------------------------------------------ read-outs
     def energy_parts(self, x) -> tuple[float, float]:
         """(stretching, bending) energies at x with ``b*`` consistent with x (or frozen)."""
-        self.evaluate(x, 0)
-        return self.shell.energy_parts(x)
+        es, eb, _, _ = self._run(x, 0)
+        return es, eb
 
     def principal_curvatures(self, x) -> np.ndarray:
         """(F, 2) principal curvatures of the current surface (ascending), as ``ShellEnergy``."""
