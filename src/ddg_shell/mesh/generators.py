@@ -30,6 +30,14 @@ Meshing
   scaled by the circumferential shrinking of the map to the sphere), and
   neighbouring rings are stitched by merging their vertices by angle.
 
+Named boundary groups
+---------------------
+Every generator returns its boundary curves and special points as
+``mesh.tags`` (`ddg_shell.mesh.tags.Tag`: nodes, and the boundary edges of a
+curve), named in its docstring, e.g. ``strip(...).tags["root"]`` is the edge
+``x = 0``; ``ds.Clamp(mesh, ds.band_nodes(mesh, mesh.tags["root"]))`` clamps
+it with the default two-row band.
+
 Orientation
 -----------
 All chart triangulations are counter-clockwise in the chart; the map to 3D
@@ -52,10 +60,13 @@ import numpy as np
 
 from ..errors import MeshError
 from .shell_mesh import ShellMesh, locality_order
+from .tags import Tag
 
 __all__ = [
     "strip",
     "disc",
+    "annulus",
+    "graded_cylinder",
     "tape_spring",
     "spherical_cap",
     "cylinder",
@@ -334,6 +345,43 @@ def _mesh_disc_chart(radius, h, structured, shrink=None):
     return uv, tris
 
 
+def _mesh_annulus_chart(r_in, r_out, h, shrink=None, gap=None):
+    """Triangulate the chart annulus ``r_in <= rho <= r_out`` (gmsh), optionally minus a sector.
+
+    ``gap`` (radians, optional): the sector ``|phi| < gap / 2`` is left out (a slit ring, its two lips
+    the rays ``phi = +-gap / 2``).  ``shrink`` as in `_mesh_disc_chart`.  Returns uv (N, 2) and
+    counter-clockwise tris (F, 3).
+    """
+    _check_face_count(math.pi * (r_out**2 - r_in**2), h)
+    size = (lambda rho: h) if shrink is None else (lambda rho: h / math.sqrt(shrink(np.array([rho]))[0]))
+    start, span = (0.0, 2 * math.pi) if gap is None else (gap / 2, 2 * math.pi - gap)
+    pieces = max(3, math.ceil(span / (math.pi / 2)))  # gmsh circle arcs must be shorter than pi
+    angles = start + span * np.arange(pieces + 1) / pieces
+    with _gmsh_session() as gmsh:
+        geo = gmsh.model.geo
+        centre = geo.addPoint(0.0, 0.0, 0.0, h)
+
+        def circle(radius):
+            count = pieces if gap is None else pieces + 1
+            pts = [geo.addPoint(radius * math.cos(a), radius * math.sin(a), 0.0, size(radius)) for a in angles[:count]]
+            ends = pts + pts[:1] if gap is None else pts
+            return pts, [geo.addCircleArc(ends[i], centre, ends[i + 1]) for i in range(pieces)]
+
+        outer, outer_arcs = circle(r_out)
+        inner, inner_arcs = circle(r_in)
+        if gap is None:
+            loops = [geo.addCurveLoop(outer_arcs), geo.addCurveLoop(inner_arcs)]
+        else:  # inner arcs backwards, then the lip at phi = start back out
+            lips = [geo.addLine(outer[-1], inner[-1]), geo.addLine(inner[0], outer[0])]
+            loops = [geo.addCurveLoop(outer_arcs + [lips[0]] + [-a for a in inner_arcs[::-1]] + [lips[1]])]
+        geo.addPlaneSurface(loops)
+        geo.synchronize()
+        if shrink is not None:
+            gmsh.model.mesh.setSizeCallback(lambda dim, tag, x, y, z, lc: float(size(math.hypot(x, y))))
+        uv, tris = _triangles_from_gmsh(gmsh)
+    return uv, tris
+
+
 def _concentric_disc(radius, counts):
     """Concentric ring triangulation: centre plus rings ``k = 1..n`` of ``counts[k-1]`` vertices.
 
@@ -400,26 +448,123 @@ def _check_angle(name, value, upper, upper_text):
         raise ValueError(f"{name} must lie in (0, {upper_text}) radians; got {value}")
 
 
-def _shell(X, tris, chart):
-    """The ShellMesh in a memory-friendly numbering (see ``locality_order``)."""
+def _shell(X, tris, chart, tags=None):
+    """The ShellMesh in a memory-friendly numbering (see ``locality_order``), with its named groups.
+
+    ``tags``: ``{name: (mask, straight)}`` with ``mask`` an (N,) boolean array over the vertices of
+    ``tris``; the tag gets those nodes and the boundary edges with both ends in the mask (and, when
+    ``straight``, the edge's midpoint too: a side of a rectangle chart, where an edge joining two of
+    its corners across another side must not count).
+    """
     perm, order = locality_order(len(X), tris)
     inverse = np.empty(len(X), dtype=np.int64)
     inverse[perm] = np.arange(len(X))
+    tris = np.asarray(tris)
+    boundary = _boundary_edges(tris)
+    named = {}
+    for name, (mask, straight) in (tags or {}).items():
+        edges = boundary[mask[boundary].all(axis=1)]
+        if straight and len(edges):
+            edges = edges[straight(edges)]
+        named[name] = Tag(inverse[np.nonzero(mask)[0]], inverse[edges].reshape(-1, 2))
     chart = None if chart is None else np.asarray(chart)[perm]
-    return ShellMesh(np.asarray(X)[perm], inverse[np.asarray(tris)][order], chart=chart, check=True)
+    return ShellMesh(np.asarray(X)[perm], inverse[tris][order], chart=chart, check=True, tags=named)
+
+
+def _mean_edge_length(uv: np.ndarray, tris: np.ndarray) -> float:
+    """Mean length of the unique edges of ``tris`` (as ``ShellMesh.mean_edge_length``)."""
+    edges = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1), axis=0)
+    return float(np.linalg.norm(uv[edges[:, 1]] - uv[edges[:, 0]], axis=1).mean())
+
+
+def _boundary_edges(tris: np.ndarray) -> np.ndarray:
+    """(B, 2) vertex pairs of the edges of ``tris`` that belong to one triangle only."""
+    edges = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
+    unique, count = np.unique(edges, axis=0, return_counts=True)
+    return unique[count == 1]
+
+
+def _side_tags(uv, sides: dict, tol: float) -> dict:
+    """Tags of chart-rectangle sides: ``{name: [(column, value), ...]}`` (vertices with ``uv[:, column] == value``)."""
+    tags = {}
+    for name, lines in sides.items():
+        on = [np.abs(uv[:, col] - value) < tol for col, value in lines]
+        mask = np.any(on, axis=0)
+
+        def straight(edges, on=on):  # both ends on one and the same side
+            return np.any([line[edges].all(axis=1) for line in on], axis=0)
+
+        tags[name] = (mask, straight)
+    return tags
+
+
+def _point_tags(uv, points: dict, tol: float) -> dict:
+    """Tags of single chart points: ``{name: (k, 2) points}``."""
+    return {name: (np.any([np.linalg.norm(uv - p, axis=1) < tol for p in np.atleast_2d(pts)], axis=0), None)
+            for name, pts in points.items()}
+
+
+def _ray_tags(uv, rays: dict, tol: float) -> dict:
+    """Tags of chart rays from the origin: ``{name: angle}`` (vertices at distance < tol from the ray)."""
+    tags = {}
+    for name, angle in rays.items():
+        d = np.array([math.cos(angle), math.sin(angle)])
+        tags[name] = ((np.abs(uv @ np.array([-d[1], d[0]])) < tol) & (uv @ d > 0), None)
+    return tags
+
+
+def _circle_tags(uv, circles: dict, tol: float) -> dict:
+    """Tags of chart circles about the origin: ``{name: radius}``."""
+    rho = np.hypot(uv[:, 0], uv[:, 1])
+    return {name: (np.abs(rho - radius) < tol, None) for name, radius in circles.items()}
 
 
 # ----------------------------------------------------------------- generators
-def strip(L: float, b: float, h: float, structured: bool | str = False) -> ShellMesh:
+#: distance of a two-row band clamp's effective clamp line from the edge it clamps, in row spacings
+#: (measured by benchmarks/clamp_line.py; see ddg_shell.band_nodes)
+CLAMP_LINE_ROWS = 1.5
+
+
+def strip(L: float, b: float, h: float, structured: bool | str = False, clamp_band: str | None = None) -> ShellMesh:
     """Flat rectangular strip ``x in [0, L]``, ``y in [-b/2, b/2]``, ``z = 0``.
 
     Parameters: ``L`` length, ``b`` width, ``h`` target edge length (length
-    units).  Normals point to +z; ``chart = (x, y)``.
+    units).  Normals point to +z; ``chart = (x, y)``.  Tags: ``"root"``
+    (``x = 0``), ``"tip"`` (``x = L``), ``"sides"`` (``y = +-b/2``).
+
+    ``clamp_band="root"`` (or ``"both"``: root and tip) adds a clamp band
+    *outside* the strip, so that the physical edge is the clamp line: the mesh
+    then reaches ``x = -d`` (and ``L + d``) with ``d = 1.5`` row spacings, the
+    measured position of a two-row band's clamp line (``ds.band_nodes``,
+    ``CLAMP_LINE_ROWS``), and tag ``"root_band"`` (``"tip_band"``) holds the
+    band's nodes: the three outermost grid rows (structured), or the vertices
+    within two mean edge lengths of the outer edge (gmsh; ``band_nodes``'s
+    default); ``ds.Clamp(mesh, mesh.tags["root_band"])`` then clamps the strip
+    at ``x = 0``.  The row spacing is the grid step (structured, spaced
+    so that ``x = L`` is a grid line) or ``sqrt(3)/2 h`` (gmsh: the height of
+    an equilateral triangle of edge ``h``).  Tag ``"root"`` is then absent (``x = 0``
+    is not a mesh line on a structured grid).
     """
     _check_positive(L=L, b=b)
     _check_h(h, min(L, b), "strip's smaller side")
-    uv, tris = _mesh_rectangle_chart((0.0, L, -b / 2, b / 2), h, structured)
-    return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv)
+    if clamp_band not in (None, "root", "both"):
+        raise ValueError(f"clamp_band must be None, 'root' or 'both'; got {clamp_band!r}")
+    ends = {None: 0, "root": 1, "both": 2}[clamp_band]
+    row = math.sqrt(3.0) / 2.0 * h
+    if structured and ends:  # n cells of spacing s over L + ends * 1.5 s
+        n = max(1, math.ceil(L / h - 1e-9)) + math.ceil(ends * CLAMP_LINE_ROWS)
+        row = L / (n - ends * CLAMP_LINE_ROWS)
+        h = row
+    d = CLAMP_LINE_ROWS * row
+    box = (-d if ends else 0.0, L + d if ends == 2 else L, -b / 2, b / 2)
+    uv, tris = _mesh_rectangle_chart(box, h, structured)
+    tol = _REL_TOL * max(L, b)
+    tags = _side_tags(uv, {"sides": [(1, -b / 2), (1, b / 2)]} | ({} if ends else {"root": [(0, 0.0)]})
+                      | ({} if ends == 2 else {"tip": [(0, L)]}), tol)
+    width = 2.0 * (row if structured else _mean_edge_length(uv, tris)) + tol  # three grid rows; band_nodes' default
+    for name, edge, sign in (("root_band", box[0], 1), ("tip_band", box[1], -1))[:ends]:
+        tags[name] = (sign * (uv[:, 0] - edge) <= width, None)
+    return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv, tags)
 
 
 def disc(R: float, h: float, structured: bool = False) -> ShellMesh:
@@ -432,7 +577,33 @@ def disc(R: float, h: float, structured: bool = False) -> ShellMesh:
     _check_positive(R=R)
     _check_h(h, R, "disc radius")
     uv, tris = _mesh_disc_chart(R, h, structured)
-    return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv)
+    tags = _circle_tags(uv, {"rim": R}, 1e-7 * R) | _point_tags(uv, {"centre": (0.0, 0.0)}, 1e-7 * R)
+    return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv, tags)
+
+
+def annulus(R_in: float, R_out: float, h: float, slit: float | None = None) -> ShellMesh:
+    """Flat annulus ``R_in <= r <= R_out`` about the origin in ``z = 0`` (gmsh), optionally slit.
+
+    ``slit`` (radians, ``0 < slit < 2 pi``, optional) leaves out the sector
+    ``|phi| < slit / 2``: a ring cut open, whose two lips are the rays
+    ``phi = slit / 2`` (tag ``"slit_start"``) and ``phi = -slit / 2``
+    (``"slit_end"``); a narrow slit (e.g. ``h / R_out``) makes a split ring
+    without coincident vertices.  Tags: ``"inner"`` (``r = R_in``),
+    ``"outer"`` (``r = R_out``), plus the lips.  Normals point to +z;
+    ``chart = (x, y)``.
+    """
+    _check_positive(R_in=R_in, R_out=R_out)
+    if R_in >= R_out:
+        raise ValueError(f"R_in must be smaller than R_out; got R_in = {R_in}, R_out = {R_out}")
+    _check_h(h, R_out - R_in, "annulus's width R_out - R_in")
+    if slit is not None:
+        _check_angle("slit", slit, 2 * math.pi, "2 pi")
+    uv, tris = _mesh_annulus_chart(R_in, R_out, h, gap=slit)
+    tol = 1e-7 * R_out
+    tags = _circle_tags(uv, {"inner": R_in, "outer": R_out}, tol)
+    if slit is not None:
+        tags |= _ray_tags(uv, {"slit_start": slit / 2, "slit_end": -slit / 2}, tol)
+    return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv, tags)
 
 
 def tape_spring(L: float, R: float, alpha: float, h: float, structured: bool | str = False) -> ShellMesh:
@@ -446,6 +617,8 @@ def tape_spring(L: float, R: float, alpha: float, h: float, structured: bool | s
 
     Normals are ``(0, -sin(s/R), cos(s/R))``: +z at the trough bottom, i.e. on
     the concave side, towards the arc's centre of curvature.  ``chart = (x, s)``.
+    Tags: ``"end_minus"`` (``x = -L/2``), ``"end_plus"`` (``x = L/2``),
+    ``"rims"`` (``s = +-R alpha / 2``).
     """
     _check_positive(L=L, R=R)
     _check_angle("alpha", alpha, 2 * math.pi, "2 pi")
@@ -453,10 +626,13 @@ def tape_spring(L: float, R: float, alpha: float, h: float, structured: bool | s
     uv, tris = _mesh_rectangle_chart((-L / 2, L / 2, -R * alpha / 2, R * alpha / 2), h, structured)
     s = uv[:, 1] / R
     X = np.column_stack([uv[:, 0], R * np.sin(s), R * math.cos(alpha / 2) - R * np.cos(s)])
-    return _shell(X, tris, uv)
+    tags = _side_tags(uv, {"end_minus": [(0, -L / 2)], "end_plus": [(0, L / 2)],
+                           "rims": [(1, -R * alpha / 2), (1, R * alpha / 2)]}, _REL_TOL * max(L, R * alpha))
+    return _shell(X, tris, uv, tags)
 
 
-def spherical_cap(R: float, theta: float, h: float, structured: bool = False) -> ShellMesh:
+def spherical_cap(R: float, theta: float, h: float, structured: bool = False,
+                  hole: float | None = None) -> ShellMesh:
     """Spherical cap of radius ``R`` and polar half-angle ``theta`` (``0 < theta < pi``).
 
     The sphere's centre is at ``(0, 0, -R cos(theta))``: the rim circle lies in
@@ -465,16 +641,32 @@ def spherical_cap(R: float, theta: float, h: float, structured: bool = False) ->
     ``chart = (rho cos phi, rho sin phi)`` with ``rho = R * polar angle``, is
     meshed (chart sizes corrected for the map's circumferential shrinking so
     edges on the sphere are about ``h``) and mapped onto the sphere.  Normals
-    point outward, away from the sphere's centre.
+    point outward, away from the sphere's centre.  Tags: ``"rim"`` and
+    ``"apex"``.
+
+    ``hole`` (radians, ``0 < hole < theta``, optional): a polar hole, the cap
+    without the polar angles below ``hole`` (gmsh only); its edge is tag
+    ``"hole"`` (no ``"apex"``).
     """
     _check_positive(R=R)
     _check_angle("theta", theta, math.pi, "pi")
     _check_h(h, R * theta, "cap's geodesic radius R*theta")
-    uv, tris = _mesh_disc_chart(R * theta, h, structured, shrink=lambda rho: np.sinc(rho / R / np.pi))
+    shrink = lambda rho: np.sinc(rho / R / np.pi)  # noqa: E731  circumferential length factor of the map
+    tol = 1e-7 * R * theta
+    if hole is None:
+        uv, tris = _mesh_disc_chart(R * theta, h, structured, shrink=shrink)
+        tags = _point_tags(uv, {"apex": (0.0, 0.0)}, tol)
+    else:
+        _check_angle("hole", hole, theta, "theta")
+        _check_h(h, R * (theta - hole), "cap's geodesic width R (theta - hole)")
+        if structured:
+            raise ValueError("spherical_cap: a hole needs structured=False (gmsh)")
+        uv, tris = _mesh_annulus_chart(R * hole, R * theta, h, shrink=shrink)
+        tags = _circle_tags(uv, {"hole": R * hole}, tol)
     rho = np.hypot(uv[:, 0], uv[:, 1])
     t, phi = rho / R, np.arctan2(uv[:, 1], uv[:, 0])
     X = R * np.column_stack([np.sin(t) * np.cos(phi), np.sin(t) * np.sin(phi), np.cos(t) - math.cos(theta)])
-    return _shell(X, tris, uv)
+    return _shell(X, tris, uv, tags | _circle_tags(uv, {"rim": R * theta}, tol))
 
 
 _AXIS_SHIFT = {"y": 0, "z": 1, "x": 2}
@@ -497,17 +689,40 @@ def cylinder(R: float, L: float, h: float, axis: str = "y", structured: bool | s
     y), are mesh vertices.  Normals point outward.  Needs ``h <= min(L, 2 pi R / 3)``.
     ``refine = (h_point, radius)`` (unstructured only) refines around the two
     load points: target edge ``h_point`` there, growing linearly to ``h`` at
-    distance ``radius`` (length units, measured in the chart).
+    distance ``radius`` (length units, measured in the chart).  Tags:
+    ``"end_0"`` (``s = 0``), ``"end_L"`` (``s = L``), ``"loads"`` (the two load points).
     """
+    return _closed_cylinder(R, L, h, axis, structured, {"loads": [(0.0, L / 2), (math.pi * R, L / 2)]}, refine)
+
+
+def graded_cylinder(R: float, L: float, h: float, h_point: float, radius: float, point=None,
+                    axis: str = "y") -> ShellMesh:
+    """Closed cylinder as `cylinder`, graded toward one point (gmsh).
+
+    The target edge length is ``h_point`` at ``point`` (chart coordinates
+    ``(R phi, s)``, ``0 <= R phi < 2 pi R``, ``0 <= s <= L``; default
+    ``(0, L / 2)``, mid-length on the ``phi = 0`` line), growing linearly to ``h``
+    at chart distance ``radius`` from it (length units), e.g. for a point
+    load; the point is a mesh vertex.  Tags: ``"end_0"``, ``"end_L"``,
+    ``"point"``.  Normals point outward.
+    """
+    point = (0.0, L / 2) if point is None else tuple(float(c) for c in point)
+    return _closed_cylinder(R, L, h, axis, False, {"point": [point]}, (h_point, radius))
+
+
+def _closed_cylinder(R, L, h, axis, structured, points: dict, refine) -> ShellMesh:
+    """The periodic cylinder of `cylinder` with the named chart ``points`` as vertices (and ``refine`` there)."""
     _check_positive(R=R, L=L)
     if axis not in _AXIS_SHIFT:
         raise ValueError(f"axis must be 'x', 'y' or 'z'; got {axis!r}")
     _check_h(h, min(L, 2 * math.pi * R / 3), "cylinder's length or a third of its circumference")
-    loads = [(0.0, L / 2), (math.pi * R, L / 2)]
-    uv, tris = _mesh_rectangle_chart((0.0, 2 * math.pi * R, 0.0, L), h, structured, loads, periodic_u=True,
+    required = np.vstack([np.atleast_2d(p) for p in points.values()])
+    uv, tris = _mesh_rectangle_chart((0.0, 2 * math.pi * R, 0.0, L), h, structured, required, periodic_u=True,
                                      refine=refine)
+    tol = _REL_TOL * max(L, 2 * math.pi * R)
+    tags = _side_tags(uv, {"end_0": [(1, 0.0)], "end_L": [(1, L)]}, tol) | _point_tags(uv, points, tol)
     X = _cylinder_map(uv, R)
-    return _shell(np.roll(X, _AXIS_SHIFT[axis], axis=1), tris, uv)
+    return _shell(np.roll(X, _AXIS_SHIFT[axis], axis=1), tris, uv, tags)
 
 
 def cylindrical_patch(R: float, angle: float, L: float, h: float, structured: bool | str = False,
@@ -518,13 +733,16 @@ def cylindrical_patch(R: float, angle: float, L: float, h: float, structured: bo
     ``0 < angle < 2 pi``.  ``chart = (R phi, y)``.  Normals point outward.
     ``points`` (k, 2), optional: chart points ``(R phi, y)`` that must be
     vertices; ``refine = (h_point, radius)`` (unstructured only) refines
-    around them as in ``cylinder``.
+    around them as in ``cylinder``.  Tags: ``"end_0"`` (``y = 0``),
+    ``"end_L"`` (``y = L``), ``"sides"`` (``phi = +-angle / 2``).
     """
     _check_positive(R=R, L=L)
     _check_angle("angle", angle, 2 * math.pi, "2 pi")
     _check_h(h, min(L, R * angle), "panel's length or arc width")
     uv, tris = _mesh_rectangle_chart((-R * angle / 2, R * angle / 2, 0.0, L), h, structured, points, refine=refine)
-    return _shell(_cylinder_map(uv, R), tris, uv)
+    tags = _side_tags(uv, {"end_0": [(1, 0.0)], "end_L": [(1, L)],
+                           "sides": [(0, -R * angle / 2), (0, R * angle / 2)]}, _REL_TOL * max(L, R * angle))
+    return _shell(_cylinder_map(uv, R), tris, uv, tags)
 
 
 def _cylinder_map(uv, R):

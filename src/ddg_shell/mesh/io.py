@@ -1,7 +1,8 @@
 """Reading and writing `ShellMesh` (and deformed states) through meshio.
 
 * `read_mesh` accepts any meshio-readable file whose surface cells are linear
-  triangles; point and line cells (e.g. gmsh boundary entities) are ignored.
+  triangles; point and line cells (e.g. gmsh boundary entities) carry no
+  stiffness.  gmsh physical groups become ``ShellMesh.tags`` (`_gmsh_tags`).
   Every failure is a `MeshError` naming the file: unreadable or garbage
   content (meshio's own errors, including the ``SystemExit`` it raises on
   some formats), and truncation (`read_meshio`).  A point field ``"chart"`` of shape (N, 2) (or (N, 3) with a zero last
@@ -22,6 +23,7 @@ import numpy as np
 
 from ..errors import MeshError
 from .shell_mesh import ShellMesh
+from .tags import Tag
 
 __all__ = ["read_mesh", "read_meshio", "write_mesh", "write_vtu"]
 
@@ -33,6 +35,15 @@ def read_mesh(path) -> ShellMesh:
 
     All ``"triangle"`` cell blocks are concatenated; vertices referenced by no
     triangle are dropped (with a warning) and the rest renumbered in order.
+
+    gmsh physical groups are kept as ``mesh.tags``, by name (``$PhysicalNames``;
+    an unnamed group is ``"physical_<dim>d_<tag>"``): a point group gives nodes,
+    a curve group its edges (``tag.edges``, (m, 2) vertex pairs) and their
+    nodes, a surface group its faces (``tag.faces``) and their nodes, so
+    ``ds.Clamp(mesh, mesh.tags["root"])`` clamps a named curve.  gmsh writes
+    only the elements of physical groups once any group exists: give the
+    surface a physical group too (or set ``Mesh.SaveAll``), else the file has
+    no triangles.
 
     Raises
     ------
@@ -53,6 +64,7 @@ def read_mesh(path) -> ShellMesh:
     faces = np.vstack([block.data for block in m.cells if block.type == "triangle"]).astype(np.int64)
     X = np.asarray(m.points, dtype=np.float64)
     chart = _chart_from(m.point_data.get("chart"), len(X), path)
+    tags = _gmsh_tags(m)
     used = np.unique(faces)
     if len(used) < len(X):
         warnings.warn(f"{path}: dropping {len(X) - len(used)} vertices not referenced by any triangle", stacklevel=2)
@@ -60,10 +72,41 @@ def read_mesh(path) -> ShellMesh:
         renumber[used] = np.arange(len(used))
         X, faces = X[used], renumber[faces]
         chart = None if chart is None else chart[used]
+        tags = {name: tag.renumbered(renumber) for name, tag in tags.items()}
+        tags = {name: tag for name, tag in tags.items() if tag is not None}
     try:
-        return ShellMesh(X, faces, chart=chart)
+        return ShellMesh(X, faces, chart=chart, tags=tags)
     except MeshError as err:
         raise MeshError(f"{path}: {err}") from None
+
+
+_CELL_DIM = {"vertex": 0, "line": 1, "triangle": 2}
+
+
+def _gmsh_tags(m) -> dict:
+    """``{name: Tag}`` of the gmsh physical groups of a meshio mesh (empty for other formats)."""
+    physical = m.cell_data.get("gmsh:physical")
+    if physical is None:
+        return {}
+    names = {(int(tag), int(dim)): name for name, (tag, dim) in (m.field_data or {}).items()}
+    parts, first_face = {}, 0
+    for block, ids in zip(m.cells, physical):
+        dim = _CELL_DIM.get(block.type)
+        for tag in (np.unique(ids) if dim is not None else ()):
+            rows = np.nonzero(ids == tag)[0]
+            key = names.get((int(tag), dim), f"physical_{dim}d_{int(tag)}")
+            part = parts.setdefault(key, {0: [], 1: [], 2: []})
+            part[dim].append(block.data[rows] if dim < 2 else first_face + rows)
+        first_face += len(block.data) if block.type == "triangle" else 0
+    return {name: Tag(np.unique(_stack(p[0], (-1,))), _stack(p[1], (-1, 2)), _stack(p[2], (-1,)))
+            for name, p in parts.items()}
+
+
+def _stack(arrays: list, shape: tuple) -> np.ndarray:
+    """The int64 concatenation of ``arrays`` in ``shape`` (an empty array of that shape when none)."""
+    if not arrays:
+        return np.zeros((0, 2) if len(shape) == 2 else 0, dtype=np.int64)
+    return np.concatenate(arrays).astype(np.int64).reshape(shape)
 
 
 def read_meshio(path):

@@ -49,13 +49,14 @@ class Tag:
         """The tag after a renumbering: ``vertex_map[old] = new`` (-1: dropped), same for faces.
 
         Edges with a dropped end and dropped faces are removed; the tag is None when nothing is left.
+        (The nodes of the edges and faces are added back when a `ShellMesh` takes the tag.)
         """
         nodes = vertex_map[self.nodes]
         edges = vertex_map[self.edges].reshape(-1, 2)
         faces = self.faces if face_map is None else face_map[self.faces]
         edges, faces = edges[(edges >= 0).all(axis=1)], faces[faces >= 0]
         nodes = nodes[nodes >= 0]
-        return Tag(np.unique(nodes), edges, np.unique(faces)) if nodes.size else None
+        return Tag(np.unique(nodes), edges, np.unique(faces)) if nodes.size + edges.size + faces.size else None
 
 
 def as_tag(value, faces: np.ndarray, n_vertices: int, name: str) -> Tag:
