@@ -211,7 +211,10 @@ class ConstraintMap:
     Parameters
     ----------
     n_vertices : int
-    constraints : list of Clamp / RigidBlock (may be empty)
+    constraints : list of Clamp / RigidBlock / SymmetryPlane (may be empty)
+        Each provides ``claimed_dofs()``, ``prescribed()`` (their values in
+        ``x0``) and ``columns()``: a list of columns on the claimed DOFs (one
+        shared unknown each) or one sparse (len(claimed), k) block of them.
     """
 
     def __init__(self, n_vertices: int, constraints=()):
@@ -235,7 +238,15 @@ class ConstraintMap:
         n_q = len(self.free_dofs)
         for con in self.constraints:
             dofs = con.claimed_dofs()
-            for col in con.columns():
+            block = con.columns()
+            if sp.issparse(block):  # many columns at once: (len(dofs), k) on the claimed DOFs
+                block = block.tocoo()
+                rows.append(dofs[block.row])
+                cols.append(n_q + block.col)
+                vals.append(block.data)
+                n_q += block.shape[1]
+                continue
+            for col in block:
                 rows.append(dofs)
                 cols.append(np.full(len(dofs), n_q))
                 vals.append(col)

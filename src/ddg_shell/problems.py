@@ -17,6 +17,7 @@ from .forms import Form, NodalLoad, ShellEnergy
 from .materials import Material
 from .mesh.shell_mesh import ShellMesh
 from .solvers.newton import SolveResult, solve
+from .symmetry import MirroredMesh, SymmetricShellEnergy, SymmetryPlane
 
 
 @dataclass
@@ -143,7 +144,8 @@ def pinched_cylinder(h: float = 30.0, *, R: float = 300.0, L: float = 600.0, t: 
         ``"mirrored"``: the same full model on a mirror-symmetric mesh, an
         octant mesh reflected in the planes x = 0, z = 0 and y = L/2.
         ``"octant"``: the 1/8 model on that mesh's octant ``x, z >= 0,
-        y <= L/2`` (see ``_octant_model``); load ``P / 4`` at ``(0, L/2, R)``.
+        y <= L/2`` with three ``SymmetryPlane`` (see ``_octant_model``); load
+        ``P / 4`` at ``(0, L/2, R)``.
         It gives the ``"mirrored"`` answer with about 1/8 of the unknowns.
 
     refine
@@ -155,10 +157,10 @@ def pinched_cylinder(h: float = 30.0, *, R: float = 300.0, L: float = 600.0, t: 
     material = Material(E, nu, t)
     info = dict(R=R, L=L, t=t, E=E, nu=nu, P=P, model=model)
     if model == "octant":
-        mesh, density, constraints, load, full = _octant_model(R, L, h, structured, refine)
-        shell = ShellEnergy(mesh, material, density=density)
+        mesh, planes, constraints, load, mirrored = _octant_model(R, L, h, structured, refine)
+        shell = SymmetricShellEnergy(mesh, material, planes)
         forms = shell + NodalLoad(mesh, load, (0.0, 0.0, -P / 4.0))
-        info.update(n_vertices_full=full.n_vertices, n_real_faces=int(density.sum()), full_mesh=full)
+        info.update(n_vertices_full=mirrored.mesh.n_vertices, full_mesh=mirrored.mesh, mirrored=mirrored)
         return Problem("pinched_cylinder", mesh, shell, forms, constraints, w_ref, load, info=info)
     if model == "full":
         mesh = meshes.cylinder(R, L, h, axis="y", structured=structured, refine=refine)
@@ -193,152 +195,60 @@ def _octant_mesh(R: float, L: float, h: float, structured: bool, refine=None) ->
     return X, patch.faces
 
 
-def _mirror(X: np.ndarray, faces: np.ndarray, axis: int, centre: float, tol: float):
-    """The mesh plus its mirror image in the plane ``X[:, axis] = centre`` (vertices on the plane shared).
-
-    The mirrored faces are reversed so that both halves keep outward normals.
-    """
-    on_plane = np.abs(X[:, axis] - centre) <= tol
-    off = np.nonzero(~on_plane)[0]
-    X_mirror = X[off].copy()
-    X_mirror[:, axis] = 2.0 * centre - X_mirror[:, axis]
-    index = np.arange(len(X))
-    index[off] = len(X) + np.arange(len(off))
-    return np.vstack([X, X_mirror]), np.vstack([faces, index[faces][:, [0, 2, 1]]])
+def coordinate_planes(mesh: ShellMesh, planes, tol: float) -> list:
+    """``SymmetryPlane`` for each ``(axis, value)``: the plane ``X[:, axis] = value`` through the vertices on it."""
+    out = []
+    for axis, value in planes:
+        normal, point = np.eye(3)[axis], np.eye(3)[axis] * value
+        out.append(SymmetryPlane(mesh, np.abs(mesh.X[:, axis] - value) <= tol, normal, point))
+    return out
 
 
-def _mirrored_cylinder_mesh(R: float, L: float, h: float, structured: bool, refine=None) -> ShellMesh:
-    """Closed cylinder mesh with the three mirror symmetries of the pinched-cylinder problem."""
-    X, faces = _octant_mesh(R, L, h, structured, refine)
-    tol = 1e-9 * R
-    for axis, centre in ((0, 0.0), (2, 0.0), (1, L / 2)):
-        X, faces = _mirror(X, faces, axis, centre, tol)
-    return ShellMesh(X, faces)
-
-
-class MirrorImages:
-    """Constraint: ghost vertices that move as mirror images of one real vertex.
-
-    ``x_g = X_g + S_g (x_p - X_p)`` with ``S_g = diag(signs[g])`` (entries +-1),
-    for the real vertex ``node`` (p) and its ``ghosts`` (g).  Components of p in
-    ``fixed`` stay at the reference, for p and its images; every other
-    component is one shared unknown.  Implements the constraint protocol of
-    ``ConstraintMap`` (``claimed_dofs``, ``prescribed``, ``columns``).
-    """
-
-    def __init__(self, mesh: ShellMesh, node: int, ghosts, signs, fixed=()):
-        self.mesh = mesh
-        self.nodes = np.concatenate([[int(node)], np.asarray(ghosts, dtype=np.int64)])
-        self.signs = np.vstack([np.ones((1, 3)), np.asarray(signs, dtype=np.float64).reshape(-1, 3)])
-        self.free = [c for c in range(3) if c not in set(fixed)]
-
-    def claimed_dofs(self) -> np.ndarray:
-        return (3 * self.nodes[:, None] + np.arange(3)[None, :]).ravel()
-
-    def prescribed(self) -> np.ndarray:
-        return self.mesh.X[self.nodes].ravel()
-
-    def columns(self) -> list[np.ndarray]:
-        cols = []
-        for c in self.free:
-            col = np.zeros((len(self.nodes), 3))
-            col[:, c] = self.signs[:, c]
-            cols.append(col.ravel())
-        return cols
-
-
-def _octant_model(R: float, L: float, h: float, structured: bool, refine=None):
-    """1/8 pinched-cylinder model on the octant of the mirrored mesh, with one ghost layer.
-
-    Real faces are those of the octant ``x, z > 0, y < L/2``.  Ghost faces, the
-    neighbours of real faces across the symmetry planes, carry zero energy
-    (density 0) and exist only to supply the mid-edge normals of the real
-    faces on those planes (a plane edge without them would act as a hinge):
-    their vertices are mirror images of real vertices (``MirrorImages``).
-    Symmetry: ``u_x = 0`` on x = 0, ``u_z = 0`` on z = 0, ``u_y = 0`` on
-    y = L/2; diaphragm ``u_x = u_z = 0`` on y = 0.
-
-    Returns ``(mesh, density (F,), constraints, load node (1,), the full mirrored mesh)``.
-    """
-    full = _mirrored_cylinder_mesh(R, L, h, structured, refine)
-    mesh, density = _octant_with_ghost_layer(full, L)
-    constraints = _octant_constraints(mesh, L, R)
-    load = np.array([meshes.vertices_near(mesh, [0.0, L / 2, R], tol=1e-6 * R)])
-    return mesh, density, constraints, load, full
-
-
-def _octant_with_ghost_layer(full: ShellMesh, L: float) -> tuple[ShellMesh, np.ndarray]:
-    """Sub-mesh of the octant's faces plus their edge neighbours outside it; density 1 (real) or 0 (ghost)."""
-    centroid = full.X[full.faces].mean(axis=1)
-    real = (centroid[:, 0] > 0) & (centroid[:, 2] > 0) & (centroid[:, 1] < L / 2)
-    ghost = np.zeros(full.n_faces, bool)
-    neighbours = full.adjacent_face[real]
-    ghost[neighbours[neighbours >= 0]] = True
-    keep = np.nonzero(real | ghost)[0]
-    used, faces = np.unique(full.faces[keep], return_inverse=True)
-    return ShellMesh(full.X[used], faces.reshape(-1, 3)), real[keep].astype(float)
-
-
-def _octant_constraints(mesh: ShellMesh, L: float, R: float) -> list:
-    """Mirror-image constraints for the ghost vertices and clamps for the symmetry planes and the diaphragm."""
-    from scipy.spatial import cKDTree
-
-    tol = 1e-9 * R
-    X = mesh.X
-    images, signs = _octant_images(X, L, tol)
-    is_ghost = (signs < 0).any(axis=1)
-    real_nodes = np.nonzero(~is_ghost)[0]
-    ghost_nodes = np.nonzero(is_ghost)[0]
-    dist, k = cKDTree(X[real_nodes]).query(images[ghost_nodes])
-    if dist.max() > 1e-6 * R:
-        raise RuntimeError("octant model: a ghost vertex has no mirror partner (mesh not mirror symmetric)")
-    fixed = _octant_fixed_components(X, L, tol)
-    ghosts_of = {}
-    for g, p in zip(ghost_nodes, real_nodes[k]):
-        ghosts_of.setdefault(int(p), []).append(g)
-    constraints = [MirrorImages(mesh, p, gs, signs[gs], np.nonzero(fixed[p])[0]) for p, gs in ghosts_of.items()]
-    plain = ~is_ghost
-    plain[list(ghosts_of)] = False
-    for pattern in {tuple(np.nonzero(row)[0]) for row in fixed[plain] if row.any()}:
-        nodes = np.nonzero(plain & (fixed == np.isin(np.arange(3), pattern)).all(axis=1))[0]
+def supports_off_planes(mesh: ShellMesh, fixed: np.ndarray, planes) -> list:
+    """Clamps of the components ``fixed`` (N, 3) bool, less those the symmetry ``planes`` already fix."""
+    fixed = fixed.copy()
+    for plane in planes:
+        fixed[plane.nodes, plane.axis] = False
+    constraints = []
+    for pattern in sorted({tuple(np.nonzero(row)[0]) for row in fixed if row.any()}):
+        nodes = np.nonzero((fixed == np.isin(np.arange(3), pattern)).all(axis=1))[0]
         constraints.append(Clamp(mesh, nodes, components=pattern))
     return constraints
 
 
-def _octant_images(X: np.ndarray, L: float, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Mirror images in the octant ``x, z >= 0, y <= L/2`` of positions X (N, 3), and the signs (N, 3) used."""
-    signs = np.column_stack([np.where(X[:, 0] < -tol, -1.0, 1.0), np.where(X[:, 1] > L / 2 + tol, -1.0, 1.0),
-                             np.where(X[:, 2] < -tol, -1.0, 1.0)])
-    images = np.column_stack([np.abs(X[:, 0]), L / 2 - np.abs(X[:, 1] - L / 2), np.abs(X[:, 2])])
-    return images, signs
+def _octant_planes(L: float) -> list:
+    """The pinched cylinder's symmetry planes x = 0, z = 0 and y = L/2 as (axis, value)."""
+    return [(0, 0.0), (2, 0.0), (1, L / 2)]
+
+
+def _mirrored_cylinder_mesh(R: float, L: float, h: float, structured: bool, refine=None) -> ShellMesh:
+    """Closed cylinder mesh with the three mirror symmetries of the pinched-cylinder problem."""
+    octant = ShellMesh(*_octant_mesh(R, L, h, structured, refine))
+    return MirroredMesh(octant, coordinate_planes(octant, _octant_planes(L), 1e-9 * R)).mesh
+
+
+def _octant_model(R: float, L: float, h: float, structured: bool, refine=None):
+    """1/8 pinched-cylinder model on the octant ``x, z >= 0, y <= L/2`` with symmetry planes.
+
+    ``SymmetryPlane`` x = 0, z = 0, y = L/2 (positions on the planes, and the
+    bending across them through ghost faces); diaphragm ``u_x = u_z = 0`` on
+    y = 0 (less the components the planes fix).
+
+    Returns ``(mesh, planes, constraints, load node (1,), MirroredMesh of the full cylinder)``.
+    """
+    mesh = ShellMesh(*_octant_mesh(R, L, h, structured, refine))
+    planes = coordinate_planes(mesh, _octant_planes(L), 1e-9 * R)
+    fixed = np.zeros((mesh.n_vertices, 3), bool)
+    fixed[np.abs(mesh.X[:, 1]) <= 1e-9 * R] = (True, False, True)
+    constraints = planes + supports_off_planes(mesh, fixed, planes)
+    load = np.array([meshes.vertices_near(mesh, [0.0, L / 2, R], tol=1e-6 * R)])
+    return mesh, planes, constraints, load, MirroredMesh(mesh, planes)
 
 
 def octant_to_full(problem: Problem, x: np.ndarray) -> tuple[ShellMesh, np.ndarray]:
-    """Unfold an octant-model state onto the full mirrored mesh.
-
-    Returns the full mesh and its (N_full, 3) positions ``X + S u_partner``,
-    each vertex displaced as the mirror image of its octant partner.
-    """
-    from scipy.spatial import cKDTree
-
-    full, L, R = problem.info["full_mesh"], problem.info["L"], problem.info["R"]
-    images, signs = _octant_images(full.X, L, 1e-9 * R)
-    mesh = problem.mesh
-    real = np.nonzero(problem.shell.density > 0)[0]
-    real_nodes = np.unique(mesh.faces[real])
-    _, k = cKDTree(mesh.X[real_nodes]).query(images)
-    u = x[real_nodes[k]] - mesh.X[real_nodes[k]]
-    return full, full.X + signs * u
-
-
-def _octant_fixed_components(X: np.ndarray, L: float, tol: float) -> np.ndarray:
-    """(N, 3) bool: components fixed by the symmetry planes and the y = 0 diaphragm."""
-    fixed = np.zeros((len(X), 3), bool)
-    fixed[np.abs(X[:, 0]) <= tol, 0] = True
-    fixed[np.abs(X[:, 2]) <= tol, 2] = True
-    fixed[np.abs(X[:, 1] - L / 2) <= tol, 1] = True
-    fixed[np.abs(X[:, 1]) <= tol] |= np.array([True, False, True])
-    return fixed
+    """Unfold a symmetry-model state onto the whole mirrored mesh: (full mesh, its (N_full, 3) positions)."""
+    mirrored = problem.info["mirrored"]
+    return mirrored.mesh, mirrored.unfold(x)
 
 
 def radial_deflections(problem: Problem, x: np.ndarray) -> np.ndarray:

@@ -1,0 +1,115 @@
+"""Symmetry planes (`ddg_shell.symmetry`): exact derivatives with ghost bending, the whole-mesh energy, the constraint."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ddg_shell as ds
+from ddg_shell.constraints import ConstraintMap, rotation_matrix
+from ddg_shell.errors import ConstraintError
+from ddg_shell.symmetry import MirroredMesh, SymmetricShellEnergy, SymmetryPlane
+
+RTOL = 1e-6
+MATERIAL = ds.Material(E=2.0, nu=0.3, thickness=0.05)
+
+
+def _quarter_patch(turn: float = 0.0):
+    """Quarter x >= 0, y <= 1 of a cylindrical panel (R = 1, axis y), turned by ``turn`` about z; its two planes."""
+    patch = ds.mesh.cylindrical_patch(R=1.0, angle=0.6, L=1.0, h=0.15)
+    X = patch.X @ rotation_matrix((0.0, 1.0, 0.0), 0.3).T  # phi in [-0.3, 0.3] -> [0, 0.6]
+    X[np.abs(X[:, 0]) < 1e-9, 0] = 0.0
+    Q = rotation_matrix((0.0, 0.0, 1.0), turn)
+    mesh = ds.ShellMesh(X @ Q.T, patch.faces)
+    planes = [SymmetryPlane(mesh, X[:, 0] == 0.0, Q[:, 0], (0.0, 0.0, 0.0)),
+              SymmetryPlane(mesh, np.abs(X[:, 1] - 1.0) < 1e-12, Q[:, 1], Q[:, 1])]
+    return mesh, planes
+
+
+def _random_state(mesh, scale=0.02, seed=0):
+    return mesh.X + scale * np.random.default_rng(seed).standard_normal(mesh.X.shape)
+
+
+def _fd_check(shell, x, eps=1e-6):
+    """Relative errors of the gradient (vs central differences of the energy) and the Hessian (of the gradient)."""
+    g = shell.gradient(x).ravel()
+    H = shell.hessian(x).toarray()
+    flat = x.ravel()
+    g_fd, H_fd = np.zeros_like(g), np.zeros_like(H)
+    for i in range(flat.size):
+        xp, xm = flat.copy(), flat.copy()
+        xp[i] += eps
+        xm[i] -= eps
+        ep, gp, _ = shell.evaluate(xp.reshape(-1, 3), 1)
+        em, gm, _ = shell.evaluate(xm.reshape(-1, 3), 1)
+        g_fd[i] = (ep - em) / (2 * eps)
+        H_fd[:, i] = (gp - gm).ravel() / (2 * eps)
+    return np.abs(g - g_fd).max() / np.abs(g).max(), np.abs(H - H_fd).max() / np.abs(H).max()
+
+
+@pytest.mark.parametrize("turn", [0.0, 0.5], ids=["coordinate planes", "oblique planes"])
+def test_gradient_and_hessian_with_ghost_bending_match_finite_differences(turn):
+    mesh, planes = _quarter_patch(turn)
+    shell = SymmetricShellEnergy(mesh, MATERIAL, planes)
+    x = _random_state(mesh)
+    err_g, err_H = _fd_check(shell, x)
+    assert err_g < RTOL and err_H < RTOL
+    H = shell.hessian(x)
+    assert abs(H - H.T).max() <= 1e-12 * abs(H).max()
+
+
+@pytest.mark.parametrize("turn", [0.0, 0.5], ids=["coordinate planes", "oblique planes"])
+def test_energy_is_the_whole_mirrored_mesh_energy_over_its_copies(turn):
+    """Second method: on a symmetric state the model's energy is 1/4 of the whole mesh's (ghosts included),
+    and the ghosts carry the planes' bending (without them the energy differs)."""
+    mesh, planes = _quarter_patch(turn)
+    x = _random_state(mesh, seed=1)
+    for plane in planes:  # a symmetric state: plane nodes on their planes
+        n = plane.normal
+        x[plane.nodes] -= np.outer((x[plane.nodes] - plane.point) @ n, n)
+    mirrored = MirroredMesh(mesh, planes)
+    assert mirrored.mesh.n_faces == 4 * mesh.n_faces
+    whole = np.array(ds.ShellEnergy(mirrored.mesh, MATERIAL).energy_parts(mirrored.unfold(x)))
+    model = SymmetricShellEnergy(mesh, MATERIAL, planes)
+    es, eb = model.energy_parts(x)
+    assert [es, eb] == pytest.approx(whole / 4, rel=1e-12)
+    plain_bending = ds.ShellEnergy(mesh, MATERIAL).bending_energy(x)  # plane edges as free edges (hinges)
+    assert abs(plain_bending / eb - 1) > 1e-3  # measured 1.2 %: the plane edges' share of the bending
+    assert model.face_energies(x).sum(axis=0) == pytest.approx([es, eb], rel=1e-12)
+
+
+def test_face_directional_derivatives_add_up_to_the_gradient():
+    """Topology optimization's per-face derivatives fold each ghost slot onto its partner vertex."""
+    mesh, planes = _quarter_patch(0.5)
+    shell = SymmetricShellEnergy(mesh, MATERIAL, planes, density=np.linspace(0.5, 1.0, mesh.n_faces))
+    x = _random_state(mesh, seed=2)
+    v = np.random.default_rng(3).standard_normal(x.shape)
+    per_face = shell.face_directional_derivatives(x, v)
+    assert per_face.sum() == pytest.approx(float(np.sum(v * shell.gradient(x))), rel=1e-12)
+
+
+def test_symmetry_plane_constraint_keeps_nodes_on_the_plane():
+    mesh, (coordinate, _) = _quarter_patch(0.0)
+    _, (oblique, _) = _quarter_patch(0.5)
+    cmap = ConstraintMap(mesh.n_vertices, [coordinate])
+    assert cmap.P.shape[1] == 3 * mesh.n_vertices - len(coordinate.nodes)  # one fixed component per node
+    q = np.random.default_rng(4).standard_normal(cmap.n_q)
+    assert np.abs(cmap.positions(q)[coordinate.nodes, 0]).max() == 0.0
+    cmap = ConstraintMap(oblique.mesh.n_vertices, [oblique])
+    x = cmap.positions(np.random.default_rng(5).standard_normal(cmap.n_q))
+    assert np.abs((x[oblique.nodes] - oblique.point) @ oblique.normal).max() < 1e-14
+    PtP = (cmap.P.T @ cmap.P).toarray()
+    np.testing.assert_allclose(PtP, np.eye(cmap.n_q), atol=1e-14)  # orthonormal columns (least_squares needs it)
+
+
+def test_bad_symmetry_planes_are_refused():
+    mesh, (plane, _) = _quarter_patch(0.0)
+    with pytest.raises(ConstraintError, match="not on the plane"):
+        SymmetryPlane(mesh, plane.nodes, (1.0, 0.0, 0.0), (0.1, 0.0, 0.0))
+    with pytest.raises(ConstraintError, match="non-zero"):
+        SymmetryPlane(mesh, plane.nodes, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    off_boundary = SymmetryPlane(mesh, plane.nodes[:1], (1.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    with pytest.raises(ConstraintError, match="no boundary edge"):
+        SymmetricShellEnergy(mesh, MATERIAL, [off_boundary])
+    with pytest.raises(ConstraintError, match="claimed by two constraints"):
+        ConstraintMap(mesh.n_vertices, [plane, ds.Clamp(mesh, plane.nodes)])
