@@ -173,7 +173,14 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         the energy has fallen by more than 1e-9 of its magnitude (1e-4 on an indefinite Hessian: a slow
         descent off a saddle that should go on needs ``patience`` as large as ``max_iter``).
     max_iter : Newton iteration cap.
-    linear_solver : None/"auto", "superlu"/"direct", "pardiso", "amg" or a LinearSolver.
+    linear_solver : str, LinearSolver or None
+        The linear backend (``ddg_shell.solvers.linear.get_linear_solver``):
+
+        * ``None`` or ``"auto"`` (default): SuperLU up to 10k DOFs, PARDISO above when ``pypardiso`` is installed;
+        * ``"superlu"`` or ``"direct"``: SciPy's SuperLU (always installed);
+        * ``"pardiso"``: MKL PARDISO (``pypardiso``: a default dependency on x86-64 Linux and Windows, extra ``[fast]``);
+        * ``"amg"`` or ``"amg-cg"``: pyamg smoothed-aggregation preconditioned CG (extra ``[amg]``);
+        * a ``LinearSolver`` instance, used as is.
     allow_mechanism : iterate even when a dead load does work on a free rigid-body mode.
     plain : pure Newton-Raphson: full steps (halved only where the energy would be
         infinite), no line search and no shift on an
