@@ -54,3 +54,12 @@ def test_07_custom_material(example):
     out = example("07_custom_material").main(h=0.5, stretches=(1.5, 2.5))
     # homogeneous uniaxial tension is exact on linear triangles: the closed form to solver tolerance
     np.testing.assert_allclose(out["P"], out["P_ref"], rtol=1e-6)
+
+
+def test_09_plate_modes(example):
+    out = example("09_plate_modes").main(h=0.1)
+    clamped, square = out["clamped circular"], out["simply supported square"]
+    assert clamped["certified"] and square["certified"]
+    # dynamics suite study at 420 / 142 vertices: +6.7 ... +8.6 % (band clamp offset, O(h)) and 0.2 ... 1.9 %
+    assert np.all(np.abs(clamped["lam"] / clamped["reference"] - 1) < 0.10)
+    assert np.all(np.abs(square["lam"] / square["reference"] - 1) < 0.025)

@@ -57,6 +57,7 @@ SUITES = {
     "ch5": Suite("ch5_topopt", 230, 7200),
     "ch6": Suite("ch6_neb", 140, 3600),
     "stability": Suite("stability", 20, 900),
+    "dynamics": Suite("dynamics", 120, 1800),
 }
 
 
