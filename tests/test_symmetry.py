@@ -113,3 +113,15 @@ def test_bad_symmetry_planes_are_refused():
         SymmetricShellEnergy(mesh, MATERIAL, [off_boundary])
     with pytest.raises(ConstraintError, match="claimed by two constraints"):
         ConstraintMap(mesh.n_vertices, [plane, ds.Clamp(mesh, plane.nodes)])
+
+
+def test_sector_is_a_quarter_disc_with_its_sides_on_the_axes():
+    """mesh.sector, the quarter plate's mesh: sides exactly on x = 0 and y = 0, area of the inscribed polygon."""
+    mesh = ds.mesh.sector(2.0, np.pi / 2, 0.25)
+    start, end = mesh.tags["start"].nodes, mesh.tags["end"].nodes
+    assert np.all(mesh.X[start, 1] == 0.0) and np.all(mesh.X[end, 0] == 0.0)
+    assert mesh.X[:, :2].min() == 0.0
+    rim = mesh.tags["rim"].nodes
+    np.testing.assert_allclose(np.linalg.norm(mesh.X[rim], axis=1), 2.0, rtol=1e-12)
+    # polygon inscribed in the arc: area pi R^2 / 4 - O(h^2), below it
+    assert 0.0 < np.pi - mesh.face_areas().sum() < 0.01 * np.pi

@@ -1,7 +1,7 @@
 """Meshes: the `ShellMesh` container, gmsh-based generators and meshio I/O."""
 
-from .generators import (annulus, cylinder, cylindrical_patch, disc, graded_cylinder, spherical_cap, strip, tape_spring,
-                         vertices_near)
+from .generators import (annulus, cylinder, cylindrical_patch, disc, graded_cylinder, sector, spherical_cap, strip,
+                         tape_spring, vertices_near)
 from .io import read_mesh, write_mesh, write_vtu
 from .shell_mesh import MeshQualityWarning, ShellMesh
 from .tags import Tag
@@ -17,6 +17,7 @@ __all__ = [
     "cylinder",
     "cylindrical_patch",
     "annulus",
+    "sector",
     "graded_cylinder",
     "vertices_near",
     "read_mesh",

@@ -71,6 +71,7 @@ __all__ = [
     "spherical_cap",
     "cylinder",
     "cylindrical_patch",
+    "sector",
     "vertices_near",
 ]
 
@@ -578,6 +579,38 @@ def disc(R: float, h: float, structured: bool = False) -> ShellMesh:
     _check_h(h, R, "disc radius")
     uv, tris = _mesh_disc_chart(R, h, structured)
     tags = _circle_tags(uv, {"rim": R}, 1e-7 * R) | _point_tags(uv, {"centre": (0.0, 0.0)}, 1e-7 * R)
+    return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv, tags)
+
+
+def sector(R: float, angle: float, h: float) -> ShellMesh:
+    """Flat circular sector ``0 <= phi <= angle``, ``r <= R``, in ``z = 0`` (gmsh): a quarter disc for ``angle = pi/2``.
+
+    The centre (0, 0, 0) is a vertex; ``0 < angle < 2 pi`` (radians).  The two
+    straight sides are the rays ``phi = 0`` (tag ``"start"``, exactly on
+    ``y = 0``) and ``phi = angle`` (tag ``"end"``; exactly on ``x = 0`` for
+    ``angle = pi/2``), the arc is ``"rim"``, the centre ``"centre"``: the
+    quarter model of a disc with symmetry planes on its sides.  Normals point
+    to +z; ``chart = (x, y)``.
+    """
+    _check_positive(R=R)
+    _check_angle("angle", angle, 2 * math.pi, "2 pi")
+    _check_h(h, R, "sector radius")
+    _check_face_count(angle / 2 * R**2, h)
+    pieces = max(1, math.ceil(angle / (math.pi / 2) - 1e-12))  # gmsh circle arcs must be shorter than pi
+    directions = [(math.cos(a), math.sin(a)) for a in angle * np.arange(pieces + 1) / pieces]
+    directions = [tuple(0.0 if abs(c) < 1e-15 else c for c in d) for d in directions]  # cos(pi/2) = 0 exactly
+    with _gmsh_session() as gmsh:
+        geo = gmsh.model.geo
+        centre = geo.addPoint(0.0, 0.0, 0.0, h)
+        rim = [geo.addPoint(R * c, R * s, 0.0, h) for c, s in directions]
+        arcs = [geo.addCircleArc(rim[i], centre, rim[i + 1]) for i in range(pieces)]
+        sides = [geo.addLine(centre, rim[0])] + arcs + [geo.addLine(rim[-1], centre)]
+        geo.addPlaneSurface([geo.addCurveLoop(sides)])
+        geo.synchronize()
+        uv, tris = _triangles_from_gmsh(gmsh)
+    tol = 1e-7 * R
+    tags = (_circle_tags(uv, {"rim": R}, tol) | _ray_tags(uv, {"start": 0.0, "end": angle}, tol)
+            | _point_tags(uv, {"centre": (0.0, 0.0)}, tol))
     return _shell(np.column_stack([uv, np.zeros(len(uv))]), tris, uv, tags)
 
 
