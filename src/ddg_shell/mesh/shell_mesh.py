@@ -319,6 +319,36 @@ class ShellMesh:
         """A mesh with the same faces, chart and tags and new reference positions."""
         return ShellMesh(X, self.faces, chart=self.chart, check=self.check, tags=self.tags)
 
+    def to_meshio(self, x: np.ndarray | None = None, point_data: dict | None = None,
+                  cell_data: dict | None = None):
+        """A ``meshio.Mesh`` of the configuration ``x`` (N, 3) (default ``X``): one triangle block.
+
+        Point field ``displacement`` = x - X; ``point_data`` / ``cell_data`` are extra per-vertex / per-face
+        fields (name -> (N, ...) / (F, ...) array; trailing dimensions flattened).
+        """
+        import meshio
+
+        from .io import _fields
+
+        x = self.X if x is None else np.asarray(x, dtype=np.float64)
+        if x.shape != self.X.shape:
+            raise ValueError(f"x must have shape {self.X.shape} (the mesh's vertices); got {x.shape}")
+        points = {"displacement": x - self.X}
+        for name, value in _fields(point_data, self.n_vertices, "point", "vertex").items():
+            if name in points:
+                raise ValueError(f"point field name {name!r} is reserved (it is added automatically)")
+            points[name] = value
+        cells = {name: [v] for name, v in _fields(cell_data, self.n_faces, "cell", "face").items()}
+        return meshio.Mesh(x, [("triangle", self.faces)], point_data=points, cell_data=cells)
+
+    def to_pyvista(self, x: np.ndarray | None = None, point_data: dict | None = None,
+                   cell_data: dict | None = None):
+        """A ``pyvista.UnstructuredGrid`` of ``to_meshio(x, point_data, cell_data)`` (extra ``[viz]``)."""
+        from ..errors import optional_import
+
+        pyvista = optional_import("pyvista", "viz", "ShellMesh.to_pyvista")
+        return pyvista.from_meshio(self.to_meshio(x, point_data, cell_data))
+
     def __repr__(self):
         chart = "" if self.chart is None else ", with chart"
         tags = f", tags {sorted(self.tags)}" if self.tags else ""

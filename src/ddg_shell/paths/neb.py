@@ -22,6 +22,12 @@ stiffness, the climbing switch, the projector and the optimizer's type: one
 written for another problem raises ``CheckpointMismatch`` naming the file
 and what differs (``resume="discard"`` or ``DDG_SHELL_RESUME=discard``
 starts afresh and overwrites it), a corrupt one ``CheckpointError``.
+
+Output: ``relax(..., writer=post.PVDWriter(...))`` writes the relaxed band as one ParaView time series,
+image k at time ``s_k`` (its arc length along the band over the band's length, 0 ... 1), with per-image
+point field ``image_energy``; the problem must map unknowns to positions (``positions(q)``, ``forms``, as
+``ReducedProblem`` does).  A progress bar (``ddg_shell.progress``: terminal only) shows the iteration and
+the largest image force; its ETA extrapolates the fall of the force (on a log scale, the best so far) toward ``tol``.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checkpoint import fingerprint, resume_from, save_checkpoint
+from ..progress import bar
 from .forces import arc_length, neb_forces
 from .optimizers import InertialOptimizer, _energy_gradient
 
@@ -150,7 +157,7 @@ class NudgedElasticBand:
     def relax(self, optimizer: InertialOptimizer, *, tol: float = 1e-4, max_iter: int = 20000,
               climb_after: int | None = None, climb_below: float | None = None, print_every: int = 0,
               checkpoint: str | Path | None = None, checkpoint_every: int = 1000,
-              resume: bool | str = False, label: str = "NEB") -> NEBResult:
+              resume: bool | str = False, label: str = "NEB", writer=None) -> NEBResult:
         """Relax the band until ``max_k |sigma_k| <= tol`` (force units).
 
         Parameters
@@ -165,7 +172,9 @@ class NudgedElasticBand:
         resume : True (or "check"): if ``checkpoint`` exists and was written for this band's problem,
             continue from it (band, iteration, optimizer state); a checkpoint of another problem raises
             ``CheckpointMismatch``.  "discard": start afresh, overwriting it.  False: start afresh.
-        label : prefix of the progress lines.
+        label : prefix of the progress lines and label of the progress bar.
+        writer : object with ``write(t, shell_or_mesh, x, **fields)`` (``post.PVDWriter``): the relaxed band
+            is written to it, one image per time (module docstring).
         """
         t0 = time.perf_counter()
         if climb_below is None and climb_after is None:
@@ -179,38 +188,43 @@ class NudgedElasticBand:
         f_max = float(np.linalg.norm(force, axis=1).max())
         reason = f"no convergence in {max_iter} iterations"
         converged = False
-        while True:
-            if self.climb and not self.climbing_on and (
-                    (climb_after is not None and self.iteration >= climb_after)
-                    or (climb_below is not None and f_max <= climb_below)):
-                self.climbing_on, self.climb_started = True, self.iteration
-                optimizer.halt()
+        f_first, reached = f_max, 0.0
+        with bar(label, 1.0) as meter:
+            while True:
+                if self.climb and not self.climbing_on and (
+                        (climb_after is not None and self.iteration >= climb_after)
+                        or (climb_below is not None and f_max <= climb_below)):
+                    self.climbing_on, self.climb_started = True, self.iteration
+                    optimizer.halt()
+                    force = self.forces()
+                    f_max = float(np.linalg.norm(force, axis=1).max())
+                    if print_every:
+                        print(f"  {label} {self.iteration:6d}: climbing image {self.climbing_index()} on",
+                              flush=True)
+                self._record(f_max)
+                reached = max(reached, _log_fraction(f_first, f_max, tol))
+                meter.update(reached, info=f"iteration {self.iteration}, max|F| {f_max:.3e} (tol {tol:.1e})")
+                if print_every and self.iteration % print_every == 0:
+                    self._print(f_max, optimizer, label)
+                if f_max <= tol and (self.climbing_on or not self.climb):
+                    converged, reason = True, "max image force below tolerance"
+                    break
+                if self.iteration >= max_iter:
+                    break
+                interior = optimizer.step(self.images[1:-1], force)
+                if self.project is not None:
+                    interior = self.project(interior)
+                energies, gradients = self._evaluate_interior(interior)
+                if not (np.all(np.isfinite(energies)) and np.all(np.isfinite(gradients))):
+                    optimizer.retreat()  # keep the last finite band, cut the step
+                else:
+                    self.images[1:-1], self.energies[1:-1], self.gradients = interior, energies, gradients
+                self.iteration += 1
                 force = self.forces()
                 f_max = float(np.linalg.norm(force, axis=1).max())
-                if print_every:
-                    print(f"  {label} {self.iteration:6d}: climbing image {self.climbing_index()} on", flush=True)
-            self._record(f_max)
-            if print_every and self.iteration % print_every == 0:
-                self._print(f_max, optimizer, label)
-            if f_max <= tol and (self.climbing_on or not self.climb):
-                converged, reason = True, "max image force below tolerance"
-                break
-            if self.iteration >= max_iter:
-                break
-            interior = optimizer.step(self.images[1:-1], force)
-            if self.project is not None:
-                interior = self.project(interior)
-            energies, gradients = self._evaluate_interior(interior)
-            if not (np.all(np.isfinite(energies)) and np.all(np.isfinite(gradients))):
-                optimizer.retreat()  # keep the last finite band, cut the step
-            else:
-                self.images[1:-1], self.energies[1:-1], self.gradients = interior, energies, gradients
-            self.iteration += 1
-            force = self.forces()
-            f_max = float(np.linalg.norm(force, axis=1).max())
-            if checkpoint is not None and self.iteration % checkpoint_every == 0:
-                self.elapsed = spent_before + time.perf_counter() - t0
-                self.save(checkpoint, optimizer)
+                if checkpoint is not None and self.iteration % checkpoint_every == 0:
+                    self.elapsed = spent_before + time.perf_counter() - t0
+                    self.save(checkpoint, optimizer)
         self._record(f_max, force=True)
         if print_every and self.iteration % print_every != 0:
             self._print(f_max, optimizer, label)
@@ -218,9 +232,20 @@ class NudgedElasticBand:
         if checkpoint is not None:
             self.save(checkpoint, optimizer)
         history = {k: np.array(v) for k, v in self.history.items()}
+        if writer is not None:
+            self.write_band(writer)
         return NEBResult(self.images.copy(), self.energies.copy(), converged, reason, self.iteration, f_max,
                          self.climbing_index() if self.climbing_on else None, self.climb_started, history,
                          time.perf_counter() - t0, self.elapsed)
+
+    def write_band(self, writer) -> None:
+        """Write the band to ``writer``: image k at its normalized arc length (module docstring)."""
+        s = arc_length(self.images)
+        s = s / s[-1] if s[-1] > 0 else np.arange(len(s)) / (len(s) - 1)
+        for k, q in enumerate(self.images):
+            x = self.problem.positions(q)
+            writer.write(float(s[k]), self.problem.forms, x,
+                         image_energy=np.full(len(x), self.energies[k] - self.energies[0]))
 
     def _record(self, f_max, force=False):
         """Append to the history every ``HISTORY_EVERY`` iterations (and at the end)."""
@@ -278,3 +303,10 @@ class NudgedElasticBand:
             optimizer.load_state(state)
         self.gradients = None
         return True
+
+
+def _log_fraction(first: float, now: float, tol: float) -> float:
+    """How far ``now`` has come from ``first`` toward ``tol`` on a log scale, in [0, 1]."""
+    if not (first > tol > 0 and now > 0):
+        return 1.0 if now <= tol else 0.0
+    return float(np.clip(np.log(first / now) / np.log(first / tol), 0.0, 1.0))

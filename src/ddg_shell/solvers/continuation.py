@@ -23,6 +23,11 @@ it scales), of ``x_init`` and of the continuation settings: a checkpoint of
 another problem raises ``CheckpointMismatch`` naming the file and what
 differs (``resume="discard"`` or ``DDG_SHELL_RESUME=discard`` recomputes
 instead), a corrupt one ``CheckpointError``.
+
+Output: ``writer`` (e.g. ``post.PVDWriter``) gets every converged state as ``writer.write(value, forms, x)``
+(a resumed run first writes the restored states it kept), so a path is one ParaView time series with the
+parameter as time; a progress bar (``ddg_shell.progress``: terminal only) shows the parameter, the step
+count and the Newton iterations, with an ETA from the distance covered.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from typing import Callable
 import numpy as np
 
 from ..checkpoint import fingerprint, load_npz, resume_from, save_checkpoint, save_npz, state_file
+from ..progress import bar
 from .newton import SolveResult, reference_positions, solve
 
 _log = logging.getLogger(__name__)
@@ -80,7 +86,7 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
                  grow_after: int = 3, grow_factor: float = 2.0, stations: bool = True,
                  record: Callable | None = None, solve_options: dict | None = None,
                  keep_states: bool = True, checkpoint=None, resume: str = "check", predictor: str = "secant",
-                 verbose: bool = False) -> ContinuationResult:
+                 verbose: bool = False, writer=None, progress: str | None = "continuation") -> ContinuationResult:
     """March the parameter from ``start`` to ``stop``.
 
     Parameters
@@ -105,6 +111,8 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
         converged states, falling back to the last state if that solve fails; "previous" starts
         from the last state.
     verbose : print one line per step.
+    writer : object with ``write(t, shell_or_mesh, x)`` (``post.PVDWriter``) given each converged state.
+    progress : label of the progress bar (None: no bar).
     """
     _check_range(start, stop, step, min_step, max_step)
     t0 = time.perf_counter()
@@ -146,49 +154,57 @@ def continuation(set_parameter: Callable[[float], None], forms, constraints, sta
         if steps:
             set_parameter(steps[-1].value)
         _log.info("resumed continuation from %s at step %d", checkpoint, len(steps))
-    while done < span - 1e-12 * max(span, 1.0):
-        trial = min(h, span - done)
-        if stations:
-            next_station = (np.floor(done / step + 1e-9) + 1) * step
-            trial = min(trial, next_station - done)
-        value = start + direction * (done + trial)
-        set_parameter(value)
-        res = None
-        if predictor == "secant" and x_prev is not None:
-            res = solve(forms, constraints, x_init=x + (x - x_prev) * (trial / trial_prev), **opts)
-        if res is None or not res.converged:
-            res = solve(forms, constraints, x_init=x, **opts)
-        if res.converged:
-            done += trial
-            x_prev, trial_prev = x, trial
-            x = res.x
-            rec = record(x, res, value) if record is not None else {}
-            steps.append(ContinuationStep(value, x.copy() if keep_states else None, res, rec))
-            successes += 1
-            _report(verbose, f"step {len(steps):4d}: value {value:.6g}, {res.iterations} Newton its, "
-                             f"E = {res.energy:.6e}, neg. pivots {res.negative_pivots}")
-            if successes >= grow_after:
-                h = min(h * grow_factor, max_step)
+    if writer is not None:
+        for s_ in steps:
+            if s_.x is not None:
+                writer.write(s_.value, forms, s_.x)
+    with bar(progress, span) as meter:
+        while done < span - 1e-12 * max(span, 1.0):
+            trial = min(h, span - done)
+            if stations:
+                next_station = (np.floor(done / step + 1e-9) + 1) * step
+                trial = min(trial, next_station - done)
+            value = start + direction * (done + trial)
+            set_parameter(value)
+            res = None
+            if predictor == "secant" and x_prev is not None:
+                res = solve(forms, constraints, x_init=x + (x - x_prev) * (trial / trial_prev), **opts)
+            if res is None or not res.converged:
+                res = solve(forms, constraints, x_init=x, **opts)
+            if res.converged:
+                done += trial
+                x_prev, trial_prev = x, trial
+                x = res.x
+                rec = record(x, res, value) if record is not None else {}
+                steps.append(ContinuationStep(value, x.copy() if keep_states else None, res, rec))
+                if writer is not None:
+                    writer.write(value, forms, x)
+                meter.update(done, info=f"value {value:.6g}, step {len(steps)}, {res.iterations} Newton its")
+                successes += 1
+                _report(verbose, f"step {len(steps):4d}: value {value:.6g}, {res.iterations} Newton its, "
+                                 f"E = {res.energy:.6e}, neg. pivots {res.negative_pivots}")
+                if successes >= grow_after:
+                    h = min(h * grow_factor, max_step)
+                    successes = 0
+                if checkpoint is not None:
+                    if keep_states:
+                        save_npz(state_file(checkpoint, len(steps) - 1), {"x": x})
+                    save_checkpoint(checkpoint, {"x": x, "x_prev": x_prev}, dict(
+                        problem=problem, elapsed=earlier + time.perf_counter() - t0, done=done, h=h,
+                        successes=successes, failures=failures, trial_prev=trial_prev,
+                        values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
+            else:
+                failures += 1
                 successes = 0
-            if checkpoint is not None:
-                if keep_states:
-                    save_npz(state_file(checkpoint, len(steps) - 1), {"x": x})
-                save_checkpoint(checkpoint, {"x": x, "x_prev": x_prev}, dict(
-                    problem=problem, elapsed=earlier + time.perf_counter() - t0, done=done, h=h,
-                    successes=successes, failures=failures, trial_prev=trial_prev,
-                    values=[float(s_.value) for s_ in steps], records=[_plain(s_.record) for s_ in steps]))
-        else:
-            failures += 1
-            successes = 0
-            h = trial / 2.0
-            _report(verbose, f"step at {value:.6g} failed ({res.reason}); step -> {h:.3g}")
-            if h < min_step:
-                set_parameter(start + direction * done)
-                return ContinuationResult(steps, False, f"step fell below min_step {min_step:.3g} at "
-                                          f"{start + direction * done:.6g} ({res.reason})",
-                                          earlier + time.perf_counter() - t0, failures, x)
-    return ContinuationResult(steps, True, "reached the end of the range", earlier + time.perf_counter() - t0,
-                              failures, x)
+                h = trial / 2.0
+                _report(verbose, f"step at {value:.6g} failed ({res.reason}); step -> {h:.3g}")
+                if h < min_step:
+                    set_parameter(start + direction * done)
+                    return ContinuationResult(steps, False, f"step fell below min_step {min_step:.3g} at "
+                                              f"{start + direction * done:.6g} ({res.reason})",
+                                              earlier + time.perf_counter() - t0, failures, x)
+        return ContinuationResult(steps, True, "reached the end of the range", earlier + time.perf_counter() - t0,
+                                  failures, x)
 
 
 def _check_range(start, stop, step, min_step, max_step) -> None:

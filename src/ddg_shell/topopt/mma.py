@@ -64,6 +64,11 @@ tolerance, projection schedule; budgets and stopping rules may change).
 Another problem's state raises ``CheckpointMismatch``, a corrupt one
 ``CheckpointError`` (both naming the file); ``resume="discard"`` (or
 ``DDG_SHELL_RESUME=discard``) starts afresh.
+
+Output: ``writer`` (``post.PVDWriter``) gets the deployed equilibrium of every evaluation, with the
+evaluated density, at time = the evaluation number: the design history as one ParaView time series.  A
+progress bar (``ddg_shell.progress``: terminal only) counts evaluations against ``max_eval`` and shows the
+objective and the constraint values.
 """
 
 from __future__ import annotations
@@ -77,6 +82,7 @@ import numpy as np
 
 from ..checkpoint import CheckpointError, atomic_write_text, fingerprint, resume_from, save_checkpoint
 from ..errors import optional_import
+from ..progress import bar
 from .problem import Evaluation, StateError, TwoStateProblem
 
 
@@ -156,7 +162,7 @@ def problem_fingerprint(problem: TwoStateProblem, volume_fraction, moment_max, s
 
 def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float | None = None,
              settings: MMASettings = MMASettings(), out_dir=None, progress=print, xi_init=None,
-             resume: str = "check") -> OptimizationResult:
+             resume: str = "check", writer=None) -> OptimizationResult:
     """Minimize deployed compliance subject to the volume and (optionally) the folded-moment bound.
 
     Parameters
@@ -169,6 +175,8 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
     progress : callable(str) for one line per evaluation (None: silent).
     xi_init : initial design (default uniform at V_f); a resumed record takes precedence.
     resume : "check" (resume a state of this problem, refuse another's) or "discard" (start afresh).
+    writer : object with ``write(t, shell_or_mesh, x)`` (``post.PVDWriter``) given each evaluation's deployed
+        state (module docstring).
     """
     nlopt = optional_import("nlopt", "topopt", "the MMA optimizer (topopt.mma)")
 
@@ -233,6 +241,10 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
                    change=change, feasible=bool(feasible), newton=list(ev.newton), refolded=ev.refolded,
                    beta=design.beta, eval_time=ev.time, time=elapsed0 + time.perf_counter() - t_start)
         records.append(rec)
+        if writer is not None:
+            writer.write(rec["eval"], problem.boom.shell, problem.x1)
+        gm = "" if g_m is None else f", g_M {g_m:+.3e}"
+        meter.update(len(records), info=f"eval {rec['eval']}, C {ev.C:.5g}, g_V {g_v:+.2e}{gm}")
         if feasible and (best is None or ev.C < best[0]):
             best = (ev.C, xi.copy(), problem.x1.copy(), problem.x2.copy(), ev.moment, ev.volume)
         if out is not None:  # the record first: a state never counts more evaluations than the record holds
@@ -243,7 +255,6 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
                               best_V=best[5])
             save_checkpoint(out / "state.npz", arrays, dict(problem=key, records=len(records)))
         if progress is not None:
-            gm = "" if g_m is None else f", g_M {g_m:+.3e}"
             progress(f"  eval {rec['eval']:4d}: C {ev.C:.5f} mJ, |M| {ev.moment:7.3f} N mm, V {ev.volume:.4f} "
                      f"(g_V {g_v:+.2e}{gm}), change {change:.3e}, newton {ev.newton}, {ev.time:.1f} s")
         stall = _stalled(records[stage["start"]:], settings)
@@ -268,75 +279,77 @@ def optimize(problem: TwoStateProblem, volume_fraction: float, moment_max: float
             stop["reason"] = NEXT_STAGE
 
     attempt, restarts = 0, 0
-    while True:
-        remaining = settings.max_eval - len(records)
-        if remaining <= 0 or (not attempt and records and records[-1]["feasible"] and final_stage()
-                              and records[-1]["change"] < settings.xtol):
-            break
-        run_start.update(feasible=None, eval0=len(records))  # feasible: set by the run's first record
-        if stop["reason"] == NEXT_STAGE:
-            xi0 = (best[1] if best is not None else last["xi"]).copy()
-            best = None  # designs of the earlier stage are not designs of this one
-            cache.clear()
-            stage.update(index=stage["index"] + 1, start=len(records))
-            restarts = 0  # each stage may restart ``restarts`` times
-            design.set_beta(stages[stage["index"]])
-            if progress is not None:
-                progress(f"  projection stage {stage['index'] + 1}/{len(stages)}: beta {design.beta:g}")
-            stop["reason"] = None
-        elif attempt:
-            restarts += 1
-            xi0 = last["xi"].copy()
-            if progress is not None:
-                why = "first feasible design" if stop["reason"] == RESTART_FEASIBLE else "CCSA stuck at one design"
-                progress(f"  restart {restarts}: {why}; new asymptotes from there")
-            stop["reason"] = None
-            r = records[-1]  # the restart design (cached: not evaluated again)
-            run_start["feasible"] = r["g_volume"] <= 0 and (r["g_moment"] is None or r["g_moment"] <= 0)
-        attempt += 1
-        opt = nlopt.opt(getattr(nlopt, settings.algorithm), design.n)
-        opt.set_lower_bounds(np.full(design.n, design.rho_min))
-        opt.set_upper_bounds(np.ones(design.n))
-        opt.set_initial_step(settings.move)
-        opt.set_param("inner_maxeval", settings.inner_maxeval)
-        opt.set_maxeval(remaining + 1)  # a restart's first call is served from the cache
+    meter = bar("MMA", settings.max_eval)
+    with meter:
+        while True:
+            remaining = settings.max_eval - len(records)
+            if remaining <= 0 or (not attempt and records and records[-1]["feasible"] and final_stage()
+                                  and records[-1]["change"] < settings.xtol):
+                break
+            run_start.update(feasible=None, eval0=len(records))  # feasible: set by the run's first record
+            if stop["reason"] == NEXT_STAGE:
+                xi0 = (best[1] if best is not None else last["xi"]).copy()
+                best = None  # designs of the earlier stage are not designs of this one
+                cache.clear()
+                stage.update(index=stage["index"] + 1, start=len(records))
+                restarts = 0  # each stage may restart ``restarts`` times
+                design.set_beta(stages[stage["index"]])
+                if progress is not None:
+                    progress(f"  projection stage {stage['index'] + 1}/{len(stages)}: beta {design.beta:g}")
+                stop["reason"] = None
+            elif attempt:
+                restarts += 1
+                xi0 = last["xi"].copy()
+                if progress is not None:
+                    why = "first feasible design" if stop["reason"] == RESTART_FEASIBLE else "CCSA stuck at one design"
+                    progress(f"  restart {restarts}: {why}; new asymptotes from there")
+                stop["reason"] = None
+                r = records[-1]  # the restart design (cached: not evaluated again)
+                run_start["feasible"] = r["g_volume"] <= 0 and (r["g_moment"] is None or r["g_moment"] <= 0)
+            attempt += 1
+            opt = nlopt.opt(getattr(nlopt, settings.algorithm), design.n)
+            opt.set_lower_bounds(np.full(design.n, design.rho_min))
+            opt.set_upper_bounds(np.ones(design.n))
+            opt.set_initial_step(settings.move)
+            opt.set_param("inner_maxeval", settings.inner_maxeval)
+            opt.set_maxeval(remaining + 1)  # a restart's first call is served from the cache
 
-        def objective(xi, grad):
-            if stop["reason"] is not None:
-                raise nlopt.ForcedStop
-            ev = evaluate(xi)
-            if grad.size:
-                grad[:] = ev.dC / C0
-            return ev.C / C0
+            def objective(xi, grad):
+                if stop["reason"] is not None:
+                    raise nlopt.ForcedStop
+                ev = evaluate(xi)
+                if grad.size:
+                    grad[:] = ev.dC / C0
+                return ev.C / C0
 
-        def volume_constraint(xi, grad):
-            ev = evaluate(xi)
-            if grad.size:
-                grad[:] = ev.dV / volume_fraction
-            return (ev.volume - volume_fraction) / volume_fraction
+            def volume_constraint(xi, grad):
+                ev = evaluate(xi)
+                if grad.size:
+                    grad[:] = ev.dV / volume_fraction
+                return (ev.volume - volume_fraction) / volume_fraction
 
-        def moment_constraint(xi, grad):
-            ev = evaluate(xi)
-            if grad.size:
-                grad[:] = ev.dP / T
-            return (ev.P - T) / T
+            def moment_constraint(xi, grad):
+                ev = evaluate(xi)
+                if grad.size:
+                    grad[:] = ev.dP / T
+                return (ev.P - T) / T
 
-        opt.set_min_objective(objective)
-        opt.add_inequality_constraint(volume_constraint, 1e-8)
-        if T is not None:
-            opt.add_inequality_constraint(moment_constraint, 1e-8)
-        try:
-            opt.optimize(np.clip(xi0, design.rho_min, 1.0))
-            stop["reason"] = stop["reason"] or f"nlopt stopped (code {opt.last_optimize_result()})"
-        except nlopt.ForcedStop:
-            pass
-        except (StateError, RuntimeError) as err:
-            stop["reason"] = f"stopped: {err}"
-        if stop["reason"] == NEXT_STAGE:
-            continue
-        restartable = stop["reason"].startswith("stuck") or stop["reason"] == RESTART_FEASIBLE
-        if not restartable or restarts >= settings.restarts:
-            break
+            opt.set_min_objective(objective)
+            opt.add_inequality_constraint(volume_constraint, 1e-8)
+            if T is not None:
+                opt.add_inequality_constraint(moment_constraint, 1e-8)
+            try:
+                opt.optimize(np.clip(xi0, design.rho_min, 1.0))
+                stop["reason"] = stop["reason"] or f"nlopt stopped (code {opt.last_optimize_result()})"
+            except nlopt.ForcedStop:
+                pass
+            except (StateError, RuntimeError) as err:
+                stop["reason"] = f"stopped: {err}"
+            if stop["reason"] == NEXT_STAGE:
+                continue
+            restartable = stop["reason"].startswith("stuck") or stop["reason"] == RESTART_FEASIBLE
+            if not restartable or restarts >= settings.restarts:
+                break
     reason = stop["reason"] or "already converged (resumed record)"
     if reason == RESTART_FEASIBLE:
         reason = f"restarts ({settings.restarts}) spent"
