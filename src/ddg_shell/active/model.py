@@ -25,7 +25,7 @@ turned edge-on to the light (``m . n = 0``) is not actuated.  Both faces are
 photoactive and there is no self-shadowing.
 
 Coupling: why the energy is minimized with ``b*(x)`` inside (``coupling="variational"``)
---------------------------------------------------------------------------------------
+----------------------------------------------------------------------------------------
 Because ``n`` is the current normal, ``b*`` moves with the deformation.  The
 default treats the spontaneous curvature as a function of the state and
 finds stationary points (minima) of
