@@ -357,6 +357,23 @@ def band_nodes(mesh: ShellMesh, boundary, width: float | None = None) -> np.ndar
     Returns
     -------
     Sorted vertex indices (boundary vertices included).
+
+    Notes
+    -----
+    Where the default band clamps (``benchmarks/clamp_line.py``, linear
+    cantilever and pressure-loaded clamped disc): as a clamp line 1.5 row
+    spacings from the boundary, half a row inside the band's inner edge.  On
+    structured grids (row spacing = grid step ``s``, band = three node rows)
+    the measured line is at 1.5003 s (strip, 10,593 vertices) and 1.509 s
+    (concentric disc, 19,441 vertices), and with it the strip converges at
+    second order (-0.073 % to -0.0003 % over h = 0.5 to 0.031).  On gmsh
+    meshes it is 1.31 mean edge lengths on the disc (about 1.5 equilateral row
+    heights); on gmsh strips the free part's own first-order error moves the
+    fitted line with the strip's length (1.2-1.3 mean edges extrapolated to
+    zero length).  So the clamped length is ``L - 1.5 s``, not ``L - width``
+    (the inner edge) nor ``L - width / 2`` (mid-band).  ``mesh.strip(...,
+    clamp_band="root")`` puts the band outside the strip, making the physical
+    edge the clamp line.
     """
     from scipy.spatial import cKDTree
 
