@@ -110,3 +110,24 @@ def test_to_meshio_and_pyvista(cantilever, tmp_path):
     grid = mesh.to_pyvista(x, cell_data={"area": mesh.face_areas()})
     assert grid.n_points == mesh.n_vertices and grid.n_cells == mesh.n_faces
     np.testing.assert_allclose(grid.cell_data["area"], mesh.face_areas())
+
+
+@pytest.mark.slow  # 19 s: three evaluations of the tiny boom and one more for the reference
+def test_mma_history_as_series(tmp_path):
+    """One deployed state per evaluation at time = evaluation number; the first is the initial design's."""
+    pytest.importorskip("nlopt")
+    from ddg_shell.topopt import DesignField, TapeBoom, TapeGeometry, TwoStateProblem
+    from ddg_shell.topopt.mma import MMASettings, optimize
+
+    boom = TapeBoom(TapeGeometry(L=60.0, fold_deg=20.0), h=4.0)
+    design = DesignField(boom.mesh, d=1.0)
+    with PVDWriter(tmp_path / "history.pvd") as writer:
+        result = optimize(TwoStateProblem(boom, design), 0.7, None, MMASettings(max_eval=3), progress=None,
+                          writer=writer)
+    times, files = read_pvd(tmp_path / "history.pvd")
+    assert times == [1.0, 2.0, 3.0] == [float(r["eval"]) for r in result.records]
+    first = TwoStateProblem(boom, design)
+    first.evaluate(design.initial(0.7), gradients=False)
+    vtu = meshio.read(files[0])
+    np.testing.assert_allclose(vtu.points, first.x1, atol=1e-8 * np.abs(first.x1).max())
+    np.testing.assert_allclose(vtu.cell_data["density"][0], boom.shell.density, rtol=1e-12)  # initial design's
