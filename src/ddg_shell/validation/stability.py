@@ -48,6 +48,7 @@ import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.errors import DDGShellError
 from ddg_shell.post import Check, SuiteResult
+from ddg_shell import progress
 from ddg_shell.problems import cantilever, clamped_plate, tip_deflection
 from ddg_shell.solvers import ReducedProblem, lowest_eigenvalues
 
@@ -605,8 +606,9 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     out = Path(out_dir) / "stability"
     t0 = time.perf_counter()
     rows = []
-    for name, fn in (("stiff", stiff_cases), ("poisson", poisson_cases), ("rest curvature", rest_curvature_cases),
-                     ("full turn", full_turn), ("crumpled disc", crumpled_disc), ("everted cap", everted_cap)):
+    groups = (("stiff", stiff_cases), ("poisson", poisson_cases), ("rest curvature", rest_curvature_cases),
+              ("full turn", full_turn), ("crumpled disc", crumpled_disc), ("everted cap", everted_cap))
+    for name, fn in progress.cases(groups, "stability cases", label=lambda group: group[0]):
         t1 = time.perf_counter()
         rows += fn(level)
         print(f"  {name}: {time.perf_counter() - t1:.1f} s")
