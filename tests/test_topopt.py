@@ -87,9 +87,9 @@ def test_projection_bounds_limit_and_chain_rule(boom):
         design.set_beta(-1.0)
 
 
-@pytest.mark.parametrize("penal, beta", [(1.0, 0.0), (3.0, 4.0)])
-def test_adjoint_sensitivities_match_finite_differences(boom, penal, beta):
-    design = DesignField(boom.mesh, d=0.75, rho_min=0.01, penal=penal, beta=beta)
+@pytest.mark.parametrize("penal, beta, filter", [(1.0, 0.0, "cone"), (3.0, 4.0, "cone"), (2.0, 0.0, "helmholtz")])
+def test_adjoint_sensitivities_match_finite_differences(boom, penal, beta, filter):
+    design = DesignField(boom.mesh, d=0.75, rho_min=0.01, penal=penal, beta=beta, filter=filter)
     problem = TwoStateProblem(boom, design)
     rng = np.random.default_rng(0)
     xi = rng.uniform(0.4, 1.0, design.n)

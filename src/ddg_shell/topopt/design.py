@@ -34,6 +34,15 @@ optimizer raises ``beta`` in stages (``MMASettings.beta_schedule``).  The
 chain rule gains the factor ``d rho / d rho~`` and the volume, taken on the
 projected densities, becomes nonlinear in ``xi``.
 
+Helmholtz filter (``filter="helmholtz"``, Lazarov and Sigmund 2011): instead of
+the cone, the slab densities are ``rho~ = F S xi`` with ``F`` the P1 PDE filter
+``(-r^2 laplace + 1) rho~ = rho`` on the slab's faces in the chart (Neumann
+boundary; ``topopt.helmholtz``), ``r = radius / (2 sqrt 3)``, and ``S`` the
+mirror map (slab face -> its own design variable on the master half, or the
+master face nearest to its mirrored centroid on the other half).  It is
+linear, so the chain rule is ``S^T F^T``, one solve with the factorization
+computed once.
+
 Radius: by default ``2 x`` the mean edge length (the filter then spans the
 face's neighbours and their neighbours, enough to suppress checkerboards and
 mesh-scale struts while keeping the ~3-5 mm features of spec Fig. 5.1 on the
@@ -47,6 +56,9 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from ..mesh.shell_mesh import ShellMesh
+from .helmholtz import HelmholtzFilter, helmholtz_radius
+
+FILTERS = ("cone", "helmholtz")
 
 
 class DesignField:
@@ -61,10 +73,11 @@ class DesignField:
     penal : interpolation exponent p (energy factor rho^p); spec eq. 5.1 is p = 1.
     beta : projection sharpness (0: no projection); ``set_beta`` changes it.
     eta : projection threshold in (0, 1).
+    filter : "cone" (default) or "helmholtz" (PDE filter of length ``radius / (2 sqrt 3)``).
     """
 
     def __init__(self, mesh: ShellMesh, d: float, radius: float | None = None, rho_min: float = 1e-2,
-                 penal: float = 1.0, beta: float = 0.0, eta: float = 0.5):
+                 penal: float = 1.0, beta: float = 0.0, eta: float = 0.5, filter: str = "cone"):
         if mesh.chart is None:
             raise ValueError("the design field needs a mesh with a flat chart (mesh.chart)")
         if not 0.0 < d <= 1.0:
@@ -73,6 +86,8 @@ class DesignField:
             raise ValueError(f"rho_min must be in (0, 1); got {rho_min}")
         if not 0.0 < eta < 1.0:
             raise ValueError(f"projection threshold eta must be in (0, 1); got {eta}")
+        if filter not in FILTERS:
+            raise ValueError(f"filter must be one of {FILTERS}; got {filter!r}")
         self.mesh, self.d, self.rho_min, self.penal = mesh, float(d), float(rho_min), float(penal)
         self.eta = float(eta)
         self.set_beta(beta)
@@ -92,6 +107,10 @@ class DesignField:
         c_slab[:, 0] -= x_mid
         c_master = centroids[master].copy()
         c_master[:, 0] -= x_mid
+        self.filter = filter
+        if filter == "helmholtz":
+            self._helmholtz(mesh, c_slab, c_master)
+            return
         mirrored = c_master * np.array([-1.0, 1.0])
         tree = cKDTree(c_slab)
         blocks = []
@@ -105,6 +124,27 @@ class DesignField:
             raise ValueError("filter radius too small: some slab face has no design variable within it")
         self.H = sp.diags(1.0 / rows) @ W
         self.HT = self.H.T.tocsr()
+
+    def _helmholtz(self, mesh: ShellMesh, c_slab: np.ndarray, c_master: np.ndarray) -> None:
+        """Helmholtz filter on the slab faces (module docstring): the mirror map ``S`` and the PDE filter ``F``."""
+        verts, local = np.unique(mesh.faces[self.slab], return_inverse=True)
+        self.pde = HelmholtzFilter(mesh.chart[verts], local.reshape(-1, 3), helmholtz_radius(self.radius))
+        owner = cKDTree(c_master).query(c_slab * np.array([-1.0, 1.0]))[1]  # master face of each mirrored centroid
+        position = np.full(mesh.n_faces, -1)
+        position[self.master] = np.arange(len(self.master))
+        own = position[self.slab]
+        owner = np.where(own >= 0, own, owner)
+        self.S = sp.csr_matrix((np.ones(len(self.slab)), (np.arange(len(self.slab)), owner)),
+                               shape=(len(self.slab), len(self.master)))
+
+    def filtered(self, xi: np.ndarray) -> np.ndarray:
+        """(S,) filtered slab densities before projection (``H xi`` or ``F S xi``)."""
+        xi = np.asarray(xi, dtype=np.float64)
+        return self.pde @ (self.S @ xi) if self.filter == "helmholtz" else self.H @ xi
+
+    def filter_transpose(self, g: np.ndarray) -> np.ndarray:
+        """(n,) transpose of ``filtered`` applied to slab values ``g`` (S,)."""
+        return self.S.T @ self.pde.transpose(g) if self.filter == "helmholtz" else self.HT @ g
 
     @property
     def n(self) -> int:
@@ -135,7 +175,7 @@ class DesignField:
     def densities(self, xi: np.ndarray) -> np.ndarray:
         """(F,) physical densities: the (projected) filter ``H xi`` on the slab, 1 elsewhere."""
         rho = np.ones(self.mesh.n_faces)
-        rho[self.slab] = self._project(self.H @ np.asarray(xi, dtype=np.float64))[0]
+        rho[self.slab] = self._project(self.filtered(xi))[0]
         return rho
 
     def energy_factor(self, rho: np.ndarray) -> np.ndarray:
@@ -148,8 +188,8 @@ class DesignField:
 
     def pull_back(self, dJ_drho: np.ndarray, xi: np.ndarray) -> np.ndarray:
         """Chain rule through projection and filter at design ``xi``: (F,) ``dJ/drho`` -> (n,) ``dJ/dxi``."""
-        slope = self._project(self.H @ np.asarray(xi, dtype=np.float64))[1]
-        return self.HT @ (np.asarray(dJ_drho)[self.slab] * slope)
+        slope = self._project(self.filtered(xi))[1]
+        return self.filter_transpose(np.asarray(dJ_drho)[self.slab] * slope)
 
     def volume(self, xi: np.ndarray) -> float:
         """Slab volume fraction ``sum_e A_e rho_e / A_slab``."""

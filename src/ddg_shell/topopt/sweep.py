@@ -5,7 +5,7 @@ Each cell is one optimization (``run_cell``) writing ``ROOT/<cell id>/``:
 them) and ``result.json`` + ``design.npz`` when done, all atomically; a cell whose
 ``result.json`` exists is not run again.  A finished cell is keyed on a
 fingerprint of its whole ``CellSpec`` (V_f, d, bound, mesh size, geometry,
-optimizer settings, filter radius, bounds, exponent): a root reused with
+optimizer settings, filter kind and radius, bounds, exponent): a root reused with
 another spec raises ``CheckpointMismatch`` naming the file instead of
 handing back another problem's design (``DDG_SHELL_RESUME=discard``
 recomputes); the solid-tape fold is keyed on the geometry and mesh size.  ``run_sweep`` runs the unconstrained
@@ -62,11 +62,17 @@ class CellSpec:
     rho_min: float = 1e-2
     penal: float = 1.0
     start_from_baseline: bool = True
+    filter: str = "cone"
 
     @property
     def key(self) -> str:
         bound = "inf" if self.moment_max is None else f"{self.moment_max:g}"
-        return f"vf{self.Vf:.2f}_d{self.d:.2f}_M{bound}_h{self.h:g}"
+        return f"vf{self.Vf:.2f}_d{self.d:.2f}_M{bound}_h{self.h:g}{self.key_suffix}"
+
+    @property
+    def key_suffix(self) -> str:
+        """``""`` for the cone filter, ``"_<filter>"`` otherwise (the filter is part of the cell's name)."""
+        return "" if self.filter == "cone" else f"_{self.filter}"
 
     def unconstrained(self) -> "CellSpec":
         return replace(self, moment_max=None)
@@ -80,7 +86,8 @@ def mesh_key(spec: CellSpec) -> str:
 def build(spec: CellSpec) -> TwoStateProblem:
     """Boom, design field and two-state problem of a cell."""
     boom = TapeBoom(spec.geometry, spec.h)
-    design = DesignField(boom.mesh, spec.d, radius=spec.radius, rho_min=spec.rho_min, penal=spec.penal)
+    design = DesignField(boom.mesh, spec.d, radius=spec.radius, rho_min=spec.rho_min, penal=spec.penal,
+                         filter=spec.filter)
     return TwoStateProblem(boom, design)
 
 
@@ -106,9 +113,9 @@ def cell_problem(spec: CellSpec) -> dict:
 
 
 def _start_design(spec: CellSpec, root: Path) -> Path | None:
-    """``design.npz`` of the finished cell of the same (V_f, d, h) with the nearest looser bound, or None."""
+    """``design.npz`` of the finished cell of the same (V_f, d, h, filter) with the nearest looser bound, or None."""
     best, best_bound = None, np.inf
-    for path in root.glob(f"vf{spec.Vf:.2f}_d{spec.d:.2f}_M*_h{spec.h:g}/result.json"):
+    for path in root.glob(f"vf{spec.Vf:.2f}_d{spec.d:.2f}_M*_h{spec.h:g}{spec.key_suffix}/result.json"):
         r = read_json(path)
         bound = np.inf if r.get("moment_max") is None else r["moment_max"]
         design = path.parent / "design.npz"

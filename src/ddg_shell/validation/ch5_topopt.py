@@ -121,9 +121,9 @@ class Level:
     label: str
 
 
-def cell(Vf, d, bound=None, h=TABLE52_H, settings=SETTINGS) -> CellSpec:
+def cell(Vf, d, bound=None, h=TABLE52_H, settings=SETTINGS, penal=PENAL, filter="cone") -> CellSpec:
     return CellSpec(Vf=Vf, d=d, moment_max=bound, h=h, geometry=TapeGeometry(), settings=settings,
-                    radius=FILTER_RADIUS, rho_min=RHO_MIN, penal=PENAL)
+                    radius=FILTER_RADIUS, rho_min=RHO_MIN, penal=penal, filter=filter)
 
 
 def level_cells(level: str) -> list[CellSpec]:
