@@ -143,7 +143,8 @@ def trajectory_plot(path, series: list[dict], *, reference: float = 1.0, xlabel:
 
 
 def deformed_shape_plot(path, mesh, x: np.ndarray, *, magnify: float = 1.0, values: np.ndarray | None = None,
-                        label: str = "|u|", title: str = "", view: tuple[float, float] = (25.0, -60.0)) -> None:
+                        label: str | None = None, title: str = "", view: tuple[float, float] = (25.0, -60.0),
+                        unit: str | None = None) -> None:
     """3D picture of the deformed mesh, displacement magnified, faces coloured by a vertex field.
 
     Parameters
@@ -152,33 +153,42 @@ def deformed_shape_plot(path, mesh, x: np.ndarray, *, magnify: float = 1.0, valu
     x : (N, 3) deformed positions.
     magnify : displacement magnification (drawn positions ``X + magnify (x - X)``).
     values : (N,) colour field (default the displacement magnitude ``|x - X|``, unmagnified).
+    label : colour bar label (default ``|u| [unit]``, the displacement magnitude).
     view : (elevation, azimuth) in degrees.
+    unit : length unit of the mesh for the axis labels (e.g. "mm"; default "length units").
     """
     u = x - mesh.X
     values = np.linalg.norm(u, axis=1) if values is None else np.asarray(values, float)
+    if label is None:
+        label = f"|u| [{unit or 'length units'}]"
     surface_plot(path, mesh.X + magnify * u, mesh.faces, values[mesh.faces].mean(axis=1), label=label,
-                 title=f"{title} (displacement x {magnify:.3g})", view=view)
+                 title=f"{title} (displacement x {magnify:.3g})", view=view, unit=unit)
 
 
 def surface_plot(path, points: np.ndarray, faces: np.ndarray, face_values: np.ndarray, *, label: str = "",
-                 title: str = "", view: tuple[float, float] = (25.0, -60.0)) -> None:
-    """3D picture of the triangles ``faces`` (F, 3) over ``points`` (N, 3), coloured by ``face_values`` (F,)."""
+                 title: str = "", view: tuple[float, float] = (25.0, -60.0), unit: str | None = None) -> None:
+    """3D picture of the triangles ``faces`` (F, 3) over ``points`` (N, 3), coloured by ``face_values`` (F,).
+
+    ``label``: the colour bar's label (the field and its unit); ``unit``: the length unit of the axis
+    labels (default "length units").  The colour bar has its own axes right of the 3D box, clear of the z
+    tick labels.
+    """
     plt = pyplot()
-    fig = plt.figure(figsize=(7.5, 5.0))
-    ax = fig.add_subplot(projection="3d")
+    fig = plt.figure(figsize=(8.0, 5.0))
+    ax = fig.add_axes([0.02, 0.08, 0.78, 0.86], projection="3d")
     surf = ax.plot_trisurf(points[:, 0], points[:, 1], points[:, 2], triangles=faces, cmap="viridis",
                            linewidth=0.0, antialiased=False)
     surf.set_array(np.asarray(face_values, float))
     surf.autoscale()
     extent = np.ptp(points, axis=0)
-    ax.set_box_aspect(np.maximum(extent, 0.2 * extent.max()))  # thin directions drawn at least 1/5 of the largest
+    ax.set_box_aspect(np.maximum(extent, 0.2 * extent.max()), zoom=0.85)  # thin sides at least 1/5 of the largest
     ax.view_init(*view)
     for axis in ("x", "y", "z"):
         ax.locator_params(axis=axis, nbins=4)
-    ax.set(xlabel="x", ylabel="y", zlabel="z")
+    length = unit or "length units"
+    ax.set(xlabel=f"x [{length}]", ylabel=f"y [{length}]", zlabel=f"z [{length}]")
     ax.set_title(title, fontsize=9)
-    fig.colorbar(surf, ax=ax, shrink=0.6, label=label)
-    fig.tight_layout()
+    fig.colorbar(surf, cax=fig.add_axes([0.87, 0.2, 0.025, 0.6]), label=label or "(no field)")
     write_figure(fig, path, dpi=130)
 
 
