@@ -10,6 +10,7 @@ from .constraints import (Clamp, ConstraintMap, PrescribedRotation, RigidBlock, 
                           reaction_forces, reaction_moment)
 from .errors import ConstraintError, DDGShellError, MaterialError, MechanismWarning, MeshError
 from .forms import Form, FormSum, NodalLoad, ShellEnergy, Springs
+from .loads import BodyLoad, FollowerMoment, LineLoad, Pressure, solve_at_volume
 from .materials import Material
 from .mesh import ShellMesh
 from .solvers import SolveResult, continuation, solve
@@ -17,7 +18,7 @@ from .symmetry import MirroredMesh, SymmetricShellEnergy, SymmetryPlane
 
 __all__ = [
     "mesh", "constraints", "operators", "solvers", "post", "shell", "ShellMesh", "Material", "Form", "FormSum", "ShellEnergy", "NodalLoad",
-    "Springs", "Clamp", "RigidBlock", "RigidTranslation", "PrescribedRotation", "ConstraintMap", "band_nodes",
+    "Springs", "Pressure", "BodyLoad", "LineLoad", "FollowerMoment", "solve_at_volume", "loads", "Clamp", "RigidBlock", "RigidTranslation", "PrescribedRotation", "ConstraintMap", "band_nodes",
     "SymmetryPlane", "SymmetricShellEnergy", "MirroredMesh",
     "reaction_forces", "reaction_moment", "solve", "SolveResult", "continuation",
     "DDGShellError", "MeshError", "MaterialError", "ConstraintError", "MechanismWarning",

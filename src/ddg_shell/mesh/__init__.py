@@ -4,6 +4,7 @@ from .generators import (annulus, cylinder, cylindrical_patch, disc, graded_cyli
                          tape_spring, vertices_near)
 from .io import read_mesh, write_mesh, write_vtu
 from .shell_mesh import MeshQualityWarning, ShellMesh
+from .sphere import sphere
 from .tags import Tag
 
 __all__ = [
@@ -16,6 +17,7 @@ __all__ = [
     "spherical_cap",
     "cylinder",
     "cylindrical_patch",
+    "sphere",
     "annulus",
     "sector",
     "graded_cylinder",
