@@ -307,18 +307,7 @@ def write_vtu(path, mesh: ShellMesh, x=None, point_data=None, cell_data=None) ->
     cell_data : dict of str -> (F, ...) array_like, optional
         Per-face fields, flattened the same way.
     """
-    import meshio
-
-    x = mesh.X if x is None else np.asarray(x, dtype=np.float64)
-    if x.shape != mesh.X.shape:
-        raise ValueError(f"x must have shape {mesh.X.shape} (the mesh's vertices); got {x.shape}")
-    points = {"displacement": x - mesh.X}
-    for name, value in _fields(point_data, mesh.n_vertices, "point", "vertex").items():
-        if name in points:
-            raise ValueError(f"point field name {name!r} is reserved (it is added automatically)")
-        points[name] = value
-    cells = {name: [v] for name, v in _fields(cell_data, mesh.n_faces, "cell", "face").items()}
-    meshio.Mesh(x, [("triangle", mesh.faces)], point_data=points, cell_data=cells).write(path, file_format="vtu")
+    mesh.to_meshio(x, point_data, cell_data).write(path, file_format="vtu")
 
 
 def _fields(data, n, kind, what):
