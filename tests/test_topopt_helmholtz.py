@@ -103,3 +103,14 @@ def test_design_field_chain_rule_volume_and_symmetry(boom):
     assert abs(fd - design.pull_back(w * rho, xi) @ v) < 1e-8 * abs(fd)
     fd = (design.volume(xi + 1e-6 * v) - design.volume(xi - 1e-6 * v)) / 2e-6
     assert abs(fd - design.volume_gradient(xi) @ v) < 1e-8 * abs(fd)
+
+
+def test_a_sweep_cell_names_and_builds_its_filter():
+    from ddg_shell.topopt.sweep import CellSpec, build
+
+    cone = CellSpec(Vf=0.9, d=1.0, h=6.0, geometry=TapeGeometry(L=60.0, fold_deg=20.0))
+    pde = CellSpec(Vf=0.9, d=1.0, h=6.0, geometry=TapeGeometry(L=60.0, fold_deg=20.0), filter="helmholtz")
+    assert cone.key == "vf0.90_d1.00_Minf_h6" and pde.key == cone.key + "_helmholtz"
+    assert build(pde).design.filter == "helmholtz" and build(cone).design.filter == "cone"
+    with pytest.raises(ValueError, match="filter must be one of"):
+        DesignField(build(cone).boom.mesh, d=1.0, filter="gauss")

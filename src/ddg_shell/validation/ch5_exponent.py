@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -40,12 +41,12 @@ from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.post import Check, checks_table, relative_error
 from ddg_shell.references.targets import thesis_targets
 from ddg_shell.topopt.calibrate import calibrate_exponent, round_exponent
-from ddg_shell.topopt.sweep import constrained_status, run_sweep
+from ddg_shell.topopt.sweep import constrained_status, mesh_key, run_sweep
 
 from . import ch5_topopt as ch5
 
 CALIB_H = ch5.TABLE52_H  # mm: the fit and the predictions on the Table 5.2 mesh (one mesh for both)
-CALIB_P1 = 2.5  # second starting exponent of the secant fit
+CALIB_P1 = 2.4  # second starting exponent of the secant fit (near the p = 2.35-2.4 of the h = 1 mm study, NOTES.md)
 CALIB_XTOL = 0.02  # stop when a Gauss-Newton step changes p by < 2 %
 CALIB_SWEEPS = 3  # at most this many sweeps of the 16 cells (p = 2 included): the 90-minute budget
 SHARE_C = 0.90  # Table 5.2: C within TABLE_TOL_C on at least this share of the cells where both have a design
@@ -95,11 +96,21 @@ def stored(out: Path, p: float, cells: list) -> list:
     return found
 
 
+def share_solid_fold(out: Path, p: float, spec) -> None:
+    """Copy the solid tape's fold (independent of p) from the p = 2 cells into p's folder, when there."""
+    name = f"fold_{mesh_key(spec)}.npz"
+    source, target = root(out, ch5.PENAL) / name, root(out, p) / name
+    if source.exists() and not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(source, target)
+
+
 def sweep_function(out: Path, run: bool, workers: int):
     """p -> the 16 Table 5.1 results at p: run through the Dask sweep, or read back (report-only)."""
     def sweep(p: float) -> list:
         cells = table_cells(p)
         if run:
+            share_solid_fold(out, p, cells[0])
             print(f"  [ch5 exponent] Table 5.1 sweep at p = {p:g}", flush=True)
             return run_sweep(cells, root(out, p), n_workers=workers, progress=lambda s: print(s, flush=True))
         results = stored(out, p, cells)

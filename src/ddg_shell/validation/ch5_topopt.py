@@ -57,8 +57,9 @@ with r = 3 mm (spec 0.501) and |M| 11.07 against 11.12 N mm (spec 9.0).
 
 Levels
 ------
-* ``quick``: one coarse cell (V_f = 0.9, d = 1, unconstrained, h = 3 mm) end to
-  end through the Dask sweep, under 10 minutes on 2 shared cores.
+* ``quick``: the headline cell (V_f = 0.9, d = 1, unconstrained, h = 2 mm) end to
+  end through the Dask sweep, with the cone and with the Helmholtz filter (two
+  workers), under 10 minutes on 2 shared cores.
 * ``full``: the headline pair (V_f = 0.90, d = 1.00: unconstrained and
   |M| <= 3 N mm) on ``HEADLINE_H``; the 16 unconstrained cells of Table 5.1
   on ``TABLE_H`` (the headline mesh: the unconstrained headline cell is one
@@ -71,7 +72,10 @@ Levels
   per constrained cell (a chain link near its feasibility limit refolds from
   flat and runs to the evaluation budget), 2.5 h of worker time for the 94
   constrained cells run (1.5 h on two workers, idle machine).  The whole
-  level: ~3.7 h of worker time, ~2 h on two workers.
+  level: ~3.7 h of worker time, ~2 h on two workers, plus the Helmholtz-filter
+  headline cell (h = 1 mm) and the exponent study of ``ch5_exponent`` (two or
+  three more sweeps of the 16 Table 5.1 cells on h = 2 mm, ~13 min of worker time
+  each on an idle machine, and Table 5.2 again at the calibrated exponent).
   ``--cells`` (or ``DDG_SHELL_CH5_CELLS``, comma-separated keys) picks a subset;
   ``--list`` prints the keys.
 """
@@ -129,9 +133,11 @@ def cell(Vf, d, bound=None, h=TABLE52_H, settings=SETTINGS, penal=PENAL, filter=
 def level_cells(level: str) -> list[CellSpec]:
     """The cells a level runs (headline pair first)."""
     if level == "quick":
-        return [cell(0.9, 1.0, None, h=QUICK_H, settings=QUICK_SETTINGS)]
+        return [cell(0.9, 1.0, None, h=QUICK_H, settings=QUICK_SETTINGS),
+                cell(0.9, 1.0, None, h=QUICK_H, settings=QUICK_SETTINGS, filter="helmholtz")]
     setup = thesis_targets("ch5_topology_optimization")["setup"]
-    cells = [cell(0.9, 1.0, None, h=HEADLINE_H), cell(0.9, 1.0, 3.0, h=HEADLINE_H)]
+    cells = [cell(0.9, 1.0, None, h=HEADLINE_H), cell(0.9, 1.0, 3.0, h=HEADLINE_H),
+             cell(0.9, 1.0, None, h=HEADLINE_H, filter="helmholtz")]
     grid = [(v, d) for v in setup["Vf"] for d in setup["design_regions_d"]]
     cells += [cell(v, d, h=TABLE_H) for v, d in grid]
     cells += [cell(v, d, h=TABLE52_H) for v, d in grid]
@@ -323,7 +329,7 @@ def plot_lanes(path: Path, view: CellView, lanes: dict):
 # ----------------------------------------------------------------------------- tables and checks
 def label(spec: CellSpec) -> str:
     b = "unconstrained" if spec.moment_max is None else f"|M| <= {spec.moment_max:g}"
-    return f"V_f {spec.Vf:.2f}, d {spec.d:.2f}, {b}"
+    return f"V_f {spec.Vf:.2f}, d {spec.d:.2f}, {b}" + ("" if spec.filter == "cone" else f", {spec.filter} filter")
 
 
 def table_5_1_grid(rows_by_key: dict, cells: list[CellSpec], h: float, heading: str):
@@ -334,7 +340,8 @@ def table_5_1_grid(rows_by_key: dict, cells: list[CellSpec], h: float, heading: 
     """
     ref = thesis_targets("ch5_topology_optimization")["table_5_1_unconstrained_C_mJ_over_M_Nmm"]
     ds_ = thesis_targets("ch5_topology_optimization")["setup"]["design_regions_d"]
-    found = {(c.Vf, c.d): rows_by_key.get(c.key) for c in cells if c.moment_max is None and c.h == h}
+    found = {(c.Vf, c.d): rows_by_key.get(c.key) for c in cells
+             if c.moment_max is None and c.h == h and c.filter == "cone"}
     rows = []
     for vf_key in sorted(ref, reverse=True):
         vf = float(vf_key.split("_")[1])
@@ -428,7 +435,7 @@ def table_5_2(rows_by_key: dict, cells: list[CellSpec]) -> str:
     ref = spec_table_5_2()
     rows = []
     for c in cells:
-        if c.moment_max is None or c.h != TABLE52_H:
+        if c.moment_max is None or c.h != TABLE52_H or c.filter != "cone":
             continue
         r = rows_by_key.get(c.key)
         if r is None:
@@ -504,6 +511,60 @@ def headline_checks(unc: dict | None, con: dict | None, ref: dict, tol_c: float 
     return checks
 
 
+FILTER_TOL_C = 0.05  # Helmholtz vs cone optimum compliance (same problem, equivalent filter length)
+
+
+def plot_filters(path: Path, views: list[CellView]):
+    """Top views (density) of the same cell optimized with each filter."""
+    plt = pyplot()
+    fig, axs = plt.subplots(len(views), 1, figsize=(10, 1.4 * len(views) + 0.3), squeeze=False)
+    for ax, v in zip(axs[:, 0], views):
+        _draw_top(ax, v, f"{v.spec.filter} filter: C = {v.result['C']:.4f} mJ, |M| = {v.result['M']:.2f} N mm")
+    fig.tight_layout()
+    write_figure(fig, path, dpi=110)
+
+
+def filter_section(out: Path, by_key: dict, cells: list[CellSpec], views: dict, h: float
+                   ) -> tuple[list[str], list[Check]]:
+    """The headline cell (V_f 0.90, d 1.00, unconstrained, mesh h) with the cone and the Helmholtz filter."""
+    pair = [next((c for c in cells if (c.Vf, c.d, c.moment_max, c.h, c.filter) == (0.9, 1.0, None, h, f)), None)
+            for f in ("cone", "helmholtz")]
+    if any(c is None for c in pair):
+        return [], []
+    results = [by_key.get(c.key) for c in pair]
+    if any(r is None or r.get("status") != "ok" for r in results):
+        return [], [Check("Helmholtz-filter headline", "ran", "not run" if results[1] is None else
+                          results[1].get("status"), None if results[1] is None else False)]
+    ref = thesis_targets("ch5_topology_optimization")["headline"]["unconstrained"]
+    rows = [dict(filter=c.filter, length=f"cone radius {c.radius:g}" if c.filter == "cone" else
+                 f"r = {c.radius:g} / (2√3) = {c.radius / (2 * math.sqrt(3)):.3f}", C=r["C"],
+                 eC=f"{relative_error(r['C'], ref['C_mJ']):+.1%}", M=r["M"],
+                 eM=f"{relative_error(r['M'], ref['M_Nmm']):+.1%}", volume=r["volume"],
+                 evaluations=r["evaluations"], time=r["time"]) for c, r in zip(pair, results)]
+    cols = [Column("filter", "filter"), Column("length", "filter length [mm]"), Column("C", "C [mJ]", ".4f"),
+            Column("eC", "vs spec C"), Column("M", "‖M‖ [N mm]", ".2f"), Column("eM", "vs spec ‖M‖"),
+            Column("volume", "slab V", ".4f"), Column("evaluations", "evaluations", "d"),
+            Column("time", "run time [s]", ".0f")]
+    plot_filters(out / "filters_headline.png", [views[c.key] for c in pair])
+    diff = relative_error(results[1]["C"], results[0]["C"])
+    mesh = f"h = {h:g} mm, {results[1]['vertices']} vertices"
+    checks = [Check(f"Helmholtz-filter headline C vs the cone filter's (h = {h:g})",
+                    f"within {FILTER_TOL_C:.0%} of the cone optimum {results[0]['C']:.4f} mJ",
+                    f"{results[1]['C']:.4f} mJ ({diff:+.1%})", bool(abs(diff) <= FILTER_TOL_C),
+                    reference=results[0]["C"], value=results[1]["C"], mesh=mesh, seconds=results[1]["time"],
+                    basis="second method"),
+              Check(f"Helmholtz-filter headline: volume constraint met (h = {h:g})", "V <= V_f (1e-3)",
+                    f"{results[1]['volume']:.5f}", bool(results[1]["volume"] <= pair[1].Vf * (1 + 1e-3)),
+                    mesh=mesh, basis="physics")]
+    lines = ["## Density filter: cone and Helmholtz (PDE) filter, headline cell", "",
+             f"V_f 0.90, d 1.00, unconstrained, {mesh}, the same optimizer settings; the Helmholtz filter "
+             "(−r²∇² + 1) ρ̃ = ρ on the slab (P1, scikit-fem on the isometric chart, lumped mass, Neumann "
+             "boundary; `topopt.helmholtz`) with r = R_cone / (2√3). Spec: C = "
+             f"{ref['C_mJ']} mJ, ‖M‖ = {ref['M_Nmm']} N mm.", "", markdown_table(rows, cols), "",
+             "![filters](filters_headline.png)", ""]
+    return lines, checks
+
+
 CELL_COLS = [Column("key", "cell"), Column("status", "status"), Column("vertices", "vertices", "d"),
              Column("design_variables", "design vars", "d"), Column("C", "C [mJ]", ".4f"),
              Column("M", "‖M‖ [N mm]", ".3f"), Column("volume", "slab V", ".4f"),
@@ -526,6 +587,10 @@ def run(level: str = "quick", out_dir: Path = Path("reports"), cells: str | None
     workers = int(os.environ.get("DDG_SHELL_DASK_WORKERS", 1 if len(chosen) == 1 else 2))
     results = run_sweep(chosen, root, scheduler=scheduler, n_workers=workers,
                         progress=lambda s: print(s, flush=True))
+    if level == "full" and not (cells or os.environ.get("DDG_SHELL_CH5_CELLS")):
+        from .ch5_exponent import calibrate, predict  # issue 17: the exponent calibrated, then predicting
+
+        predict(out, [calibrate(out, run=True, workers=workers).parameter, PENAL], None)
     elapsed = time.perf_counter() - t0
     checks = write_report(out, level, chosen, results, elapsed)
     if level == "quick":
@@ -555,7 +620,8 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     head_h = QUICK_H if level == "quick" else HEADLINE_H
 
     def headline_cell(h, bound):
-        return next((c for c in cells if c.Vf == 0.9 and c.d == 1.0 and c.h == h and c.moment_max == bound), None)
+        return next((c for c in cells if c.Vf == 0.9 and c.d == 1.0 and c.h == h and c.moment_max == bound
+                     and c.filter == "cone"), None)
 
     first = headline_cell(head_h, None)
     con_spec = headline_cell(head_h, 3.0)
@@ -598,6 +664,10 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
                      f"{lanes['y_min_neg']:+.2f} and {lanes['y_min_pos']:+.2f} (neutral-axis crossing ±1/√3 = ±0.577); "
                      f"rim {lanes['rho_rim']:.2f}, centre {lanes['rho_centre']:.2f}, lanes {lanes['rho_lane']:.2f}.", "",
                      "![lanes](ibeam_reading.png)", ""]
+    f_lines, f_checks = filter_section(out, by_key, cells, views, head_h)
+    sections += f_lines
+    if own_checks:
+        checks += f_checks
     t51, t51_checks = table_5_1(by_key, cells)
     if own_checks:
         checks += t51_checks
@@ -605,7 +675,7 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
     sections += [f"## Table 5.1: unconstrained designs ({mesh_label(views, TABLE_H)}), measured / spec", "",
                  "Cells: **C [mJ] / ‖M‖ [N mm]** measured, then the spec's C / ‖M‖ and the relative differences "
                  "(spec mesh: 16,800 vertices).", "", t51, ""]
-    table_spec = next((c for c in cells if c.h == TABLE_H and c.moment_max is None), None)
+    table_spec = next((c for c in cells if c.h == TABLE_H and c.moment_max is None and c.filter == "cone"), None)
     solid_M = solid_fold_moment(root, table_spec) if table_spec is not None else None
     if solid_M is not None:
         sections += [moment_share_table(by_key, cells, solid_M), ""]
@@ -616,12 +686,20 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
                  "*inactive*: bound at or above the unconstrained baseline ‖M‖ of the same (V_f, d), not run; "
                  "*infeasible*: no design met the bound (optimizer budget spent or an equilibrium lost).", "",
                  table_5_2(by_key, cells)]
+    if level == "full":
+        from .ch5_exponent import section
+
+        e_lines, e_checks = section(out)
+        sections += e_lines
+        if own_checks:
+            checks += e_checks
     rows = [dict(r, key=r["key"]) for r in results]
     plot_pareto(out / "fig5_4_pareto.png", rows)
     sections += ["## Compliance-moment plot (Fig. 5.4)", "", "![pareto](fig5_4_pareto.png)", ""]
     groups: dict = {}
     for k, v in views.items():
-        groups.setdefault((v.spec.Vf, v.spec.d, v.spec.h), []).append(v)
+        if v.spec.filter == "cone":
+            groups.setdefault((v.spec.Vf, v.spec.d, v.spec.h), []).append(v)
     gallery = []
     for (vf, d, h), vs in sorted(groups.items(), key=lambda kv: (-kv[0][0], kv[0][1], kv[0][2])):
         vs.sort(key=lambda v: -(v.spec.moment_max or np.inf))
