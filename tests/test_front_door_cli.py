@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import ddg_shell as ds
-from ddg_shell import cli
+from ddg_shell import cli, progress
 from ddg_shell.post import Check, SuiteResult
 
 
@@ -23,6 +23,15 @@ def one_line_error(capsys, argv, *needles):
 def test_version(capsys):
     assert cli.main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"ddg-shell {ds.__version__}"
+
+
+@pytest.mark.parametrize("argv", [["--quiet", "view", "missing.vtu"], ["view", "missing.vtu"]])
+def test_quiet_switches_the_bars_off(argv, capsys):
+    try:
+        assert cli.main(argv) == 2  # the missing file; the options are applied before the command runs
+        assert progress._state["quiet"] is ("--quiet" in argv)
+    finally:
+        progress.set_quiet(False)
 
 
 @pytest.mark.parametrize("argv, needles", [
@@ -59,7 +68,8 @@ def test_validate_estimates_and_dask_options(capsys, monkeypatch, tmp_path):
 
     def fake_suite(name, pause):
         def run(level, out_dir):
-            seen[name] = (os.environ.get("DDG_SHELL_DASK_WORKERS"), os.environ.get("DDG_SHELL_DASK_SCHEDULER"))
+            seen[name] = (os.environ.get("DDG_SHELL_DASK_WORKERS"), os.environ.get("DDG_SHELL_DASK_SCHEDULER"),
+                          progress._state["quiet"])
             (out_dir / name).mkdir(parents=True, exist_ok=True)
             return SuiteResult(name, [Check("c", "ok", "ok", True)], pause, out_dir / name / "report.md")
         return types.SimpleNamespace(run=run)
@@ -70,13 +80,14 @@ def test_validate_estimates_and_dask_options(capsys, monkeypatch, tmp_path):
     monkeypatch.delenv("DDG_SHELL_DASK_SCHEDULER", raising=False)
     clock = iter(np.arange(0.0, 1e4, 50.0))  # every perf_counter call advances 50 s: suite a takes 50 s
     monkeypatch.setattr(cli, "time", types.SimpleNamespace(perf_counter=lambda: float(next(clock))))
-    assert cli.main(["--quiet", "validate", "--out", str(tmp_path), "--workers", "3",
+    assert cli.main(["validate", "--quiet", "--out", str(tmp_path), "--workers", "3",
                      "--scheduler", "tcp://127.0.0.1:8786"]) == 0
     out = capsys.readouterr().out
     assert "roughly 6 min on 2 cores (a ~60 s, b ~5 min)" in out
     assert "[1/2] a (level quick, estimated ~60 s)" in out
     assert "== a: PASS in 50.0 s (estimated 60 s)" in out
     assert "[2/2] b (level quick, estimated ~5 min; all remaining ~4 min)" in out  # 300 s x 50/60 = 250 s
-    assert seen == {"a": ("3", "tcp://127.0.0.1:8786"), "b": ("3", "tcp://127.0.0.1:8786")}
+    progress.set_quiet(False)
+    assert seen == {"a": ("3", "tcp://127.0.0.1:8786", True), "b": ("3", "tcp://127.0.0.1:8786", True)}
     assert "DDG_SHELL_DASK_WORKERS" not in os.environ and "DDG_SHELL_DASK_SCHEDULER" not in os.environ
     assert (tmp_path / "index.md").is_file()

@@ -68,6 +68,7 @@ SUITES = {
     "ch6": Suite("ch6_neb", 140, 3600),
     "stability": Suite("stability", 20, 900),
     "dynamics": Suite("dynamics", 120, 1800),
+    "symmetry": Suite("symmetry", 150, 900),
 }
 
 
@@ -209,8 +210,8 @@ def _main(argv) -> int:
     parser.add_argument("--version", action="version", version=f"ddg-shell {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="log solver progress (every Newton iteration and continuation step)")
-    parser.add_argument("-q", "--quiet", action="store_true",
-                        help="no progress bars (they are drawn only when stdout is a terminal)")
+    quiet = dict(action="store_true", help="no progress bars (they are drawn only when stdout is a terminal)")
+    parser.add_argument("-q", "--quiet", **quiet)
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="solve the spec's cantilever on a small mesh and compare with Euler-Bernoulli")
     demo.add_argument("--h", type=_edge_length, default=0.25,
@@ -227,6 +228,7 @@ def _main(argv) -> int:
                           "(e.g. tcp://10.0.0.5:8786; default: a local cluster)")
     val.add_argument("--workers", type=_worker_count, default=None, metavar="N",
                      help="worker processes of the local Dask cluster (default 2, 1 for a single cell)")
+    val.add_argument("-q", "--quiet", default=argparse.SUPPRESS, **quiet)  # also after the command
     val.set_defaults(func=_cmd_validate)
     view = sub.add_parser("view", help="render a VTU file (a deformed state) to PNG with matplotlib")
     view.add_argument("file", help="a .vtu file written by ddg_shell (or any triangle-mesh VTU)")
