@@ -188,3 +188,68 @@ def test_imperfect_bifurcation_at_the_eigenvalue_minimum():
     assert "imperfect" in found.how
     assert _eigenvalue_minimum(states([1.0, 0.7, 0.5, 0.6, 0.8])) is None
     assert _eigenvalue_minimum(states([1.0, 0.1, 1e-2, 1e-3, 1e-4])) is None
+
+
+class _FakeSweep:
+    """``IntensitySweep``'s bracket logic on a prescribed lowest eigenvalue lambda(I) (no shell, no solves)."""
+
+    def __init__(self, lam, aspect=lambda intensity: 1.0):
+        from ddg_shell.active.sweep import IntensitySweep
+
+        self.lam, self.aspect, self.trials = lam, aspect, []
+        self.solve_options, self.verbose, self.progress_s, self._alternate = dict(max_iter=80), False, None, None
+        for name in ("_refine_minimum", "_locate"):
+            setattr(self, name, getattr(IntensitySweep, name).__get__(self))
+
+    def state(self, intensity, branch="primary"):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(intensity=intensity, lambda_min=self.lam(intensity), branch=branch, x=None,
+                               shape=SimpleNamespace(aspect=self.aspect(intensity), bending_angle=0.0))
+
+    def solve_at(self, intensity, x_init, max_iter=None):
+        from types import SimpleNamespace
+
+        self.trials.append(intensity)
+        return SimpleNamespace(converged=True, negative_pivots=0, intensity=intensity)
+
+    def record(self, intensity, res, branch):
+        return self.state(intensity, branch)
+
+    @staticmethod
+    def _past(stable, state, lam_tol, jump_aspect):
+        from ddg_shell.active.sweep import IntensitySweep
+
+        return IntensitySweep._past(stable, state, lam_tol, jump_aspect)
+
+    def _branches(self, base, intensity, amplitude):
+        return [], None
+
+
+def test_imperfect_bifurcation_bracket_is_refined_around_the_minimum():
+    """A smooth dip lambda = (I - I0)^2 + e (at the grid's minimum 7e-3 of its start) found on a 0.01 grid is
+    narrowed to resolution / 2 around its minimum by halving the bracket's longer side (one state each: at most
+    two halve the bracket, 16x = 8 states)."""
+    from ddg_shell.active.sweep import _eigenvalue_minimum
+
+    I0 = 0.0437
+    sweep = _FakeSweep(lambda i: (i - I0) ** 2 + 1e-7)
+    states = [sweep.state(0.01 * k) for k in range(8)]
+    found = _eigenvalue_minimum(states)
+    assert found.bracket == pytest.approx((0.03, 0.05))
+    bif, new = sweep._refine_minimum(states, found, 0.0025)
+    assert bif.bracket[1] - bif.bracket[0] <= 0.00125
+    assert bif.bracket[0] <= I0 <= bif.bracket[1] and abs(bif.intensity - I0) <= 0.00125
+    assert len(new) == len(sweep.trials) <= 8 and all(s.branch == "primary" for s in new)
+
+
+def test_crossing_is_bracketed_by_predicted_steps():
+    """A lowest eigenvalue linear in I crossing zero at 0.01234, seen between 0.01 and 0.02: the secant
+    prediction closes the bracket to resolution / 4 in two solves (bisection needs four)."""
+    Ic = 0.01234
+    sweep = _FakeSweep(lambda i: 1e-10 * (Ic - i) / Ic)
+    lo, hi = sweep.state(0.01), sweep.state(0.02)
+    bif, _ = sweep._locate(lo, hi, 0.0025, 1e-13, 0.1, 0.05, (), [sweep.state(0.005)])
+    assert bif.bracket[1] - bif.bracket[0] <= 0.0025 / 4
+    assert bif.bracket[0] <= Ic <= bif.bracket[1] and bif.intensity == pytest.approx(Ic, abs=1e-9)
+    assert len(sweep.trials) == 2

@@ -13,12 +13,19 @@ Detection and location
     ``jump_aspect`` in one step: on an unstructured mesh the pitchfork is
     slightly imperfect and the bowl can turn into the cylinder without an
     exact eigenvalue crossing).  A branch that turns so smoothly that neither
-    is seen (oblique light on a cap) is reported at the end of the sweep as an
-    imperfect bifurcation at the interior minimum of its lowest eigenvalue,
-    when that minimum is below 1e-2 of the starting value.  The
-    bracket ``(last stable primary state, first state past)`` is then bisected,
-    always restarting from the stable side, until it is narrower than
-    ``resolution / 4``.  The critical intensity is the zero of the lowest
+    is seen (oblique light on a cap) is reported as an imperfect bifurcation at
+    the interior minimum of its lowest eigenvalue, when that minimum is below
+    1e-2 of the starting value (a sweep ``until_bifurcation`` stops once the
+    eigenvalue has risen to twice its minimum); the longer side of the bracket
+    around the minimum is halved until the bracket is narrower than
+    ``resolution / 2``.  A crossing's bracket ``(last stable primary state,
+    first state past)`` is narrowed, always restarting from the stable side,
+    until it is narrower than ``resolution / 4``: coarse to fine, each trial is
+    placed ``0.4 resolution / 4`` from the predicted crossing (the secant of the
+    lowest eigenvalue across the bracket, or its zero extrapolated from the
+    last two stable states) on the side of the bracket's longer part, so that
+    two right predictions close it; after a wrong one the next trial bisects.
+    The critical intensity is the zero of the lowest
     eigenvalue interpolated linearly across the final bracket when both ends
     lie on the primary branch, else the bracket's midpoint; either way it is
     within ``resolution / 4`` of the crossing.  ``Bifurcation.extrapolated``
@@ -106,16 +113,50 @@ def _eigenvalue_minimum(states: list, depth: float = 1e-2):
     ``depth`` times its starting value without crossing zero (oblique light on a cap turns the bowl into
     the cylinder continuously).  The estimate is the minimum's intensity, the bracket its neighbours;
     None when the branch shows no such dip."""
-    primary = [s for s in states if s.branch == "primary"]
+    primary = sorted((s for s in states if s.branch == "primary"), key=lambda s: s.intensity)
     lam = np.array([s.lambda_min for s in primary])
     if len(lam) < 3 or not lam[0] > 0:
         return None
     i = int(np.argmin(lam[1:-1])) + 1
     if not (lam[i] < lam[i - 1] and lam[i] < lam[i + 1] and 0 < lam[i] < depth * lam[0]):
         return None
-    return Bifurcation(primary[i].intensity, (primary[i - 1].intensity, primary[i + 1].intensity),
-                       f"eigenvalue minimum {lam[i]:.2e} ({lam[i] / lam[0]:.1e} of the start) without a crossing: "
-                       "an imperfect bifurcation", None, (lam[i - 1], lam[i + 1]))
+    return _dip(primary[i - 1], primary[i], primary[i + 1], lam[0])
+
+
+def _dip(lo, mid, hi, lam0: float) -> "Bifurcation":
+    """The imperfect bifurcation at the eigenvalue minimum ``mid`` bracketed by its neighbours ``lo``, ``hi``."""
+    return Bifurcation(mid.intensity, (lo.intensity, hi.intensity),
+                       f"eigenvalue minimum {mid.lambda_min:.2e} ({mid.lambda_min / lam0:.1e} of the start) without "
+                       "a crossing: an imperfect bifurcation", None, (lo.lambda_min, hi.lambda_min))
+
+
+def _trial(stable: list, lo, upper: float, primary_hi, width: float):
+    """A predicted intensity inside the bracket ``(lo, upper)`` and whether it is expected past the instability.
+
+    The crossing is predicted by the secant of the lowest eigenvalue between ``lo`` and ``primary_hi`` (a
+    primary state past a crossing), else by its zero extrapolated from the last two stable states; the
+    trial lies ``0.4 width`` from the prediction on the side of the bracket's longer part, so that two
+    right predictions close the bracket to below ``width``; it is kept within the bracket's inner 80 %.
+    Without a prediction: the midpoint, no expectation.
+    """
+    a, b = lo.intensity, upper
+    if primary_hi is not None and primary_hi.lambda_min < 0 < lo.lambda_min:
+        pred = a + (primary_hi.intensity - a) * lo.lambda_min / (lo.lambda_min - primary_hi.lambda_min)
+    else:
+        pred = _eigenvalue_zero(stable)
+    if not np.isfinite(pred):
+        return 0.5 * (a + b), None
+    below = pred - a >= b - pred  # the stable side is the longer one: move lo up to just below the prediction
+    trial = pred - 0.4 * width if below else pred + 0.4 * width
+    trial = min(max(trial, a + 0.1 * (b - a)), b - 0.1 * (b - a))
+    return float(trial), not below
+
+
+def _dip_passed(states: list, rise: float = 2.0) -> bool:
+    """Whether the primary branch's lowest eigenvalue has an imperfect-bifurcation dip (``_eigenvalue_minimum``)
+    and has risen since to ``rise`` times its minimum: the sweep can stop looking for the first instability."""
+    found = _eigenvalue_minimum(states)
+    return found is not None and states[-1].lambda_min >= rise * min(s.lambda_min for s in states)
 
 
 def _angle_gap(a: float, b: float) -> float:
@@ -238,6 +279,7 @@ class IntensitySweep:
         self.solves = 0
         self._alternate = None  # the other branch of the last bifurcation (see ``_beyond_fold``)
         self._linear = None  # the sweep's linear solver when solve_options leaves it to the default
+        self._last_modes = None  # (key, x, eigenvalues, fields) of the last ``modes``
 
     # ---------------------------------------------------------- one state
     def solve_at(self, intensity: float, x_init, max_iter: int | None = None) -> SolveResult:
@@ -255,10 +297,22 @@ class IntensitySweep:
         return solve(self.forms, self.constraints, x_init=x_init, **options)
 
     def modes(self, x, k=None):
-        """Lowest ``k`` eigenvalues and eigenvectors (as (N, 3) position fields) of the reduced Hessian at x."""
+        """Lowest ``k`` eigenvalues and eigenvectors (as (N, 3) position fields) of the reduced Hessian at x.
+
+        The last result is kept: the same state under the same light (a located saddle, perturbed along its
+        mode right after it was recorded) is not assembled and factored twice.
+        """
+        k = k or self.n_eig
+        frozen = self.model._frozen_c
+        key = (k, self.model.intensity, tuple(self.model.direction), self.model.coupling,
+               None if frozen is None else frozen.tobytes())
+        last = self._last_modes
+        if last is not None and last[0] == key and np.array_equal(last[1], x):
+            return last[2], last[3]
         K = self.reduced.hessian(self.reduced.unknowns(x))
-        w, v = lowest_modes(K, k or self.n_eig)
+        w, v = lowest_modes(K, k)
         fields = [(self.reduced.cmap.P @ v[:, i]).reshape(-1, 3) for i in range(v.shape[1])]
+        self._last_modes = (key, np.array(x, copy=True), w, fields)
         return w, fields
 
     def record(self, intensity: float, res: SolveResult, branch: str) -> State:
@@ -362,7 +416,7 @@ class IntensitySweep:
             state = self.record(trial, res, branch)
             if detect and bifurcation is None and self._past(prev, state, lam_tol, jump_aspect):
                 bifurcation, extra = self._locate(prev, state, resolution, lam_tol, jump_aspect, switch_amplitude,
-                                                  stations)
+                                                  stations, [s for s in states[:-1] if s.branch == "primary"])
                 bifurcation.extrapolated = _eigenvalue_zero([s for s in states + extra if s.branch == "primary"
                                                              and 0 < s.intensity <= bifurcation.bracket[0]])
                 later.append(bifurcation)
@@ -379,23 +433,31 @@ class IntensitySweep:
                                              (prev.lambda_min, state.lambda_min)))
                     state = post
             states.append(state)
+            if detect and until_bifurcation and bifurcation is None and _dip_passed(states):
+                break  # an imperfect bifurcation (the lowest eigenvalue's dip) is behind: located below
             successes += 1
             if successes >= grow_after:
                 cap = max_step if (bifurcation is not None or not detect) else min(max_step, pre_step_growth * step)
                 h, successes = min(1.5 * h, cap), 0
         reason = "stopped after the bifurcation" if until_bifurcation and bifurcation else "reached the end of the range"
         if detect and bifurcation is None:
+            if states[-1].intensity < stop - 1e-12:
+                reason = "stopped after the imperfect bifurcation (the lowest eigenvalue's dip)"
             bifurcation = _eigenvalue_minimum(states)
             if bifurcation is not None:
+                bifurcation, extra = self._refine_minimum(states, bifurcation, resolution)
+                if extra:  # every state so far is primary: keep them in order of intensity
+                    states = sorted(states + extra, key=lambda st: st.intensity)
+                    if ckpt is not None:
+                        ckpt.saved = 0  # the state files are numbered in that order: write them again
                 later.append(bifurcation)
         return result(True, reason)
 
     # ---------------------------------------------------------- helpers
     def _fingerprint(self, start: float, x_init, settings: dict) -> dict:
-        """``checkpoint.fingerprint`` of the sweep: forms and constraints at ``I = start`` (the shell's ``b*``
-        set at the reference, as every evaluation overwrites it), ``x_init`` and ``settings``."""
+        """``checkpoint.fingerprint`` of the sweep: forms and constraints at ``I = start``, ``x_init`` and
+        ``settings``."""
         self.model.set_light(start)
-        self.model.energy(self.model.mesh.X)
         return fingerprint(forms=self.forms, constraints=self.constraints, x_init=x_init, settings=settings)
 
     def _predicted_solve(self, states, trial, smooth: bool) -> SolveResult:
@@ -416,27 +478,47 @@ class IntensitySweep:
         """Whether ``state`` lies past a loss of stability of the branch through ``stable``."""
         return state.lambda_min < -lam_tol or stable.shape.aspect - state.shape.aspect > jump_aspect
 
-    def _locate(self, lo: State, hi: State, resolution, lam_tol, jump_aspect, amplitude, stations):
-        """Bisect the bracket (lo stable, hi past), switch branch; returns the Bifurcation and the new states."""
-        primary_hi = hi if hi.lambda_min < -lam_tol and not (lo.shape.aspect - hi.shape.aspect > jump_aspect) else None
+    def _locate(self, lo: State, hi: State, resolution, lam_tol, jump_aspect, amplitude, stations, history=()):
+        """Narrow the bracket (lo stable, hi past; ``history`` the stable primary states before lo) by predicted
+        and bisection steps (module docstring), switch branch; returns the Bifurcation and the new states."""
+        def on_primary(top):  # a state past lo by its eigenvalue, not by a jump: the primary branch's saddle
+            return top if top.lambda_min < -lam_tol and not (lo.shape.aspect - top.shape.aspect > jump_aspect) else None
+
+        first = hi  # the state that revealed the instability
+        primary_hi = on_primary(hi)
         new_states = []  # stable primary states found while bisecting, in increasing intensity
         upper = hi.intensity  # the bracket's upper bound (hi is the last state found past it)
+        found_past = [hi]  # states found past the instability, by intensity
+        failed = np.inf  # the lowest intensity without an equilibrium near the stable branch
+        stable = list(history) + [lo]
+        predict, expect_past = True, None
         while upper - lo.intensity > resolution / 4.0:
-            mid = 0.5 * (lo.intensity + upper)
+            mid, expect_past = _trial(stable, lo, upper, primary_hi, resolution / 4.0) if predict else (
+                0.5 * (lo.intensity + upper), None)
             res = self.solve_at(mid, lo.x)
             if not res.converged and not res.negative_pivots:  # a slow solve on the stable side: more iterations
                 res = self.solve_at(mid, lo.x, max_iter=10 * self.solve_options["max_iter"])
             if not res.converged:  # no equilibrium near the stable branch: the branch has ended before mid
-                upper, primary_hi = mid, None
+                upper, primary_hi, failed = mid, None, mid
+                predict = expect_past is not False
                 continue
             state = self.record(mid, res, "primary")
-            if self._past(lo, state, lam_tol, jump_aspect):
-                hi, upper = state, mid
-                jumped = lo.shape.aspect - state.shape.aspect > jump_aspect
-                primary_hi = None if jumped else state
+            past = self._past(lo, state, lam_tol, jump_aspect)
+            predict = expect_past is None or expect_past == past  # a missed prediction: bisect once
+            if past:
+                found_past = sorted(found_past + [state], key=lambda st: st.intensity)
             else:
                 lo = state
                 new_states.append(state)
+                # a state found past an earlier lo by an aspect drop may be no jump seen from this one
+                while found_past[0] is not first and not self._past(lo, found_past[0], lam_tol, jump_aspect):
+                    lo = found_past.pop(0)
+                    new_states.append(lo)
+                stable.extend(st for st in new_states if all(st is not o for o in stable))
+                new_states.sort(key=lambda st: st.intensity)
+            if found_past[0].intensity < failed:
+                hi = found_past[0]
+                upper, primary_hi = hi.intensity, on_primary(hi)
         if primary_hi is not None and primary_hi is hi and hi.intensity == upper:
             l0, l1 = lo.lambda_min, hi.lambda_min
             estimate = lo.intensity + (hi.intensity - lo.intensity) * l0 / (l0 - l1)
@@ -469,6 +551,35 @@ class IntensitySweep:
             self._last_print = now
             print(f"    bifurcation at I = {estimate:.5f} in [{lo.intensity:.5f}, {upper:.5f}] ({how})", flush=True)
         return bif, new_states
+
+    def _refine_minimum(self, states: list, found: Bifurcation, resolution: float):
+        """Narrow an imperfect bifurcation's bracket (``_eigenvalue_minimum``) to ``resolution / 2``.
+
+        The lowest eigenvalue is unimodal across its dip: the longer side of the bracket around the smallest
+        value so far is halved (a solve from the nearest recorded state) until the bracket is narrow enough;
+        returns the refined Bifurcation and the new (primary) states.
+        """
+        primary = sorted((s for s in states if s.branch == "primary"), key=lambda s: s.intensity)
+        i = next(j for j, st in enumerate(primary) if st.intensity == found.intensity)
+        lo, mid, hi = primary[i - 1], primary[i], primary[i + 1]
+        new = []
+        while hi.intensity - lo.intensity > resolution / 2.0:
+            left = mid.intensity - lo.intensity >= hi.intensity - mid.intensity
+            trial = 0.5 * ((lo if left else hi).intensity + mid.intensity)
+            res = self.solve_at(trial, mid.x)
+            if not res.converged and not res.negative_pivots:  # slow near the dip: more iterations
+                res = self.solve_at(trial, mid.x, max_iter=10 * self.solve_options["max_iter"])
+            if not res.converged:
+                break  # keep the bracket found so far
+            state = self.record(trial, res, "primary")
+            new.append(state)
+            if state.lambda_min < mid.lambda_min:
+                lo, mid, hi = (lo, state, mid) if left else (mid, state, hi)
+            elif left:
+                lo = state
+            else:
+                hi = state
+        return (_dip(lo, mid, hi, primary[0].lambda_min) if new else found), new
 
     def _branches(self, base: State, intensity: float, amplitude: float):
         """Stable states at ``intensity`` reached from ``base`` perturbed by +- its softest mode.
