@@ -18,11 +18,14 @@ Protocol (calibrate-then-predict; ``topopt.calibrate``):
    5.2's C within 10 % on >= 90 % of the cells where both have a design.  The
    a-priori column is reported, not gated.
 
-Run as ``python -m ddg_shell.validation.ch5_exponent [--out DIR] [--chains VF:D,...] [--report-only]``:
+Run as ``python -m ddg_shell.validation.ch5_exponent [--out DIR] [--chains VF:D,...] [--bounds B,...]
+[--report-only]``:
 cells go to ``DIR/ch5/cells`` (p = 2: the full level's own Table 5.2 cells) and
 ``DIR/ch5/exponent/p<p>/``; writes ``DIR/ch5/exponent.md``.  ``--chains``
 limits the prediction to some (V_f, d) chains of Table 5.2 (the headline chain
-V_f 0.90, d 1.00 runs first); finished cells are never re-run.
+V_f 0.90, d 1.00 runs first), ``--bounds`` to some bounds (``--chains 0.9:1.0
+--bounds 3``: the constrained headline alone, run from the unconstrained
+optimum as the full level's h = 1 mm headline); finished cells are never re-run.
 """
 
 from __future__ import annotations
@@ -79,12 +82,16 @@ def table_cells(p: float) -> list:
     return [ch5.cell(v, d, None, h=CALIB_H, penal=p) for v, d in grid()]
 
 
-def prediction_cells(p: float, chains: list | None = None) -> list:
-    """Table 5.2's cells at exponent p, chain by chain (the headline chain first), bounds tightening."""
+def prediction_cells(p: float, chains: list | None = None, bounds: tuple = ch5.BOUNDS) -> list:
+    """Table 5.2's cells at exponent p, chain by chain (the headline chain first), bounds tightening.
+
+    ``chains``: (V_f, d) pairs to keep (None: all); ``bounds``: the |M|max to keep (a chain of fewer
+    bounds starts each link from the nearest looser bound run, the unconstrained optimum first).
+    """
     pairs = [HEADLINE] + [g for g in grid() if g != HEADLINE]
     if chains is not None:
         pairs = [g for g in pairs if g in chains]
-    return [ch5.cell(v, d, b, h=ch5.TABLE52_H, penal=p) for v, d in pairs for b in ch5.BOUNDS]
+    return [ch5.cell(v, d, b, h=ch5.TABLE52_H, penal=p) for v, d in pairs for b in bounds]
 
 
 def stored(out: Path, p: float, cells: list) -> list:
@@ -127,12 +134,12 @@ def calibrate(out: Path, run: bool, workers: int = 2):
         raise NotFinished(str(err)) from None
 
 
-def predict(out: Path, exponents: list, chains) -> None:
-    """Table 5.2 (``chains`` of it) at each exponent, the exponents side by side (one Dask worker each)."""
+def predict(out: Path, exponents: list, chains, bounds: tuple = ch5.BOUNDS) -> None:
+    """Table 5.2 (``chains`` and ``bounds`` of it) at each exponent, side by side (one Dask worker each)."""
     from concurrent.futures import ThreadPoolExecutor
 
     def one(p):
-        cells = prediction_cells(p, chains)
+        cells = prediction_cells(p, chains, bounds)
         print(f"  [ch5 exponent] Table 5.2 at p = {p:g}: {len(cells)} cells", flush=True)
         return run_sweep(cells, root(out, p), n_workers=1, progress=lambda s: print(f"[p {p:g}] {s}", flush=True))
 
@@ -211,7 +218,7 @@ def checks_for(col: dict, calibrated: bool, mesh: str) -> list[Check]:
     tag = f"p = {col['p']:g}" + (" (calibrated)" if calibrated else " (a priori, reported)")
     kw = dict(basis="calibrated-then-predicted" if calibrated else "published", gated=calibrated, mesh=mesh)
     worst = max(col["t51"], key=lambda e: max(abs(e[2]) / ch5.TABLE_TOL_C, abs(e[3]) / ch5.TABLE_TOL_M))
-    checks = [Check(f"ch5 exponent {tag}: one p fits all 16 Table 5.1 cells",
+    checks = [Check(f"ch5 exponent {tag}: all 16 Table 5.1 cells within tolerance at this one p",
                     f"C within {ch5.TABLE_TOL_C:.0%}, ‖M‖ within {ch5.TABLE_TOL_M:.0%} in 16 of 16 (vs spec Table 5.1)",
                     f"{col['t51_pass']} of 16; worst V_f {worst[0]:.2f}, d {worst[1]:.2f}: C {worst[2]:+.1%}, "
                     f"‖M‖ {worst[3]:+.1%}", bool(col["t51_pass"] == 16), seconds=col["time51"], **kw)]
@@ -338,6 +345,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="ch5_exponent", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="reports")
     parser.add_argument("--chains", default=None, help="comma-separated VF:D chains of Table 5.2 (default all)")
+    parser.add_argument("--bounds", default=None, help="comma-separated |M|max of Table 5.2 (default all)")
     parser.add_argument("--no-a-priori", action="store_true", help="predict Table 5.2 at the calibrated p only")
     parser.add_argument("--report-only", action="store_true", help="write exponent.md from finished cells")
     args = parser.parse_args(argv)
@@ -350,7 +358,8 @@ def main(argv=None) -> int:
         print(f"  [ch5 exponent] calibrated p = {fit.parameter:g}", flush=True)
         chains = None if args.chains is None else [tuple(float(x) for x in c.split(":"))
                                                    for c in args.chains.split(",")]
-        predict(out, [fit.parameter] if args.no_a_priori else [fit.parameter, ch5.PENAL], chains)
+        bounds = ch5.BOUNDS if args.bounds is None else tuple(float(b) for b in args.bounds.split(","))
+        predict(out, [fit.parameter] if args.no_a_priori else [fit.parameter, ch5.PENAL], chains, bounds)
     checks = write(out, None if args.report_only else time.perf_counter() - t0)
     for c in checks:
         print(f"  {c.verdict:4s}  {c.name}: {c.measured} ({c.criterion})")
