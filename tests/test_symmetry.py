@@ -125,3 +125,46 @@ def test_sector_is_a_quarter_disc_with_its_sides_on_the_axes():
     np.testing.assert_allclose(np.linalg.norm(mesh.X[rim], axis=1), 2.0, rtol=1e-12)
     # polygon inscribed in the arc: area pi R^2 / 4 - O(h^2), below it
     assert 0.0 < np.pi - mesh.face_areas().sum() < 0.01 * np.pi
+
+
+def test_symmetry_suite_writes_its_checks(tmp_path):
+    """The validation suite at its test level: octant cylinder, quarter roof, quarter plate vs the whole models."""
+    from ddg_shell.validation import symmetry
+
+    result = symmetry.run("test", tmp_path)
+    assert len(result.checks) == 3 and all(c.passed for c in result.checks)
+    report = (tmp_path / "symmetry" / "report.md").read_text()
+    assert "Scordelis-Lo roof against the published value" in report
+
+
+def test_off_planes_leaves_a_support_its_other_components():
+    """A clamp band that reaches a plane: the plane fixes the normal component, the clamp the others."""
+    mesh, planes = _quarter_patch(0.0)
+    band = np.nonzero(mesh.X[:, 1] < 0.2)[0]  # crosses the plane x = 0
+    with pytest.raises(ConstraintError, match="claimed by two constraints"):
+        ConstraintMap(mesh.n_vertices, planes + [ds.Clamp(mesh, band)])
+    clamps = ds.symmetry.off_planes(planes, ds.Clamp(mesh, band, displacement=(0.0, 0.0, 0.01)))
+    cmap = ConstraintMap(mesh.n_vertices, planes + clamps)
+    fixed = np.zeros(3 * mesh.n_vertices, bool)
+    fixed[cmap.constrained_dofs] = True
+    assert fixed.reshape(-1, 3)[band].all()  # every component of the band is still fixed
+    x = cmap.positions(np.zeros(cmap.n_q)).reshape(-1, 3)
+    np.testing.assert_allclose(x[band, 2], mesh.X[band, 2] + 0.01)
+    np.testing.assert_array_equal(x[np.intersect1d(band, planes[0].nodes), 0], 0.0)
+
+
+def test_readme_quarter_plate_snippet():
+    """README "Symmetry planes": the snippet's centre deflection, and problems.clamped_plate(model="quarter")."""
+    from ddg_shell import problems as pb
+
+    quarter = ds.mesh.sector(R=1.0, angle=np.pi / 2, h=0.05)
+    planes = [ds.SymmetryPlane(quarter, quarter.X[:, 0] == 0, (1, 0, 0), (0, 0, 0)),
+              ds.SymmetryPlane(quarter, quarter.X[:, 1] == 0, (0, 1, 0), (0, 0, 0))]
+    shell = ds.SymmetricShellEnergy(quarter, ds.Material(E=1e7, nu=0.3, thickness=0.01), planes)
+    rim = ds.Clamp(quarter, ds.band_nodes(quarter, quarter.tags["rim"].nodes))
+    load = ds.NodalLoad(quarter, quarter.tags["centre"].nodes, (0, 0, -1e-4 / 4))
+    result = ds.solve(shell + load, planes + ds.symmetry.off_planes(planes, rim))
+    w = -(result.x - quarter.X)[quarter.tags["centre"].nodes, 2].mean()
+    assert result.converged and w == pytest.approx(1.9051e-06, rel=1e-4)
+    problem = pb.clamped_plate(0.05, model="quarter")
+    assert pb.tip_deflection(problem, problem.solve().x) == pytest.approx(w, rel=1e-12)

@@ -68,7 +68,7 @@ SUITES = {
     "ch6": Suite("ch6_neb", 140, 3600),
     "stability": Suite("stability", 20, 900),
     "dynamics": Suite("dynamics", 120, 1800),
-    "symmetry": Suite("symmetry", 150, 900),
+    "symmetry": Suite("symmetry", 90, 600),
 }
 
 

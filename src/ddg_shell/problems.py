@@ -17,7 +17,7 @@ from .forms import Form, NodalLoad, ShellEnergy
 from .materials import Material
 from .mesh.shell_mesh import ShellMesh
 from .solvers.newton import SolveResult, solve
-from .symmetry import MirroredMesh, SymmetricShellEnergy, SymmetryPlane
+from .symmetry import MirroredMesh, SymmetricShellEnergy, SymmetryPlane, off_planes
 
 
 @dataclass
@@ -206,14 +206,9 @@ def coordinate_planes(mesh: ShellMesh, planes, tol: float) -> list:
 
 def supports_off_planes(mesh: ShellMesh, fixed: np.ndarray, planes) -> list:
     """Clamps of the components ``fixed`` (N, 3) bool, less those the symmetry ``planes`` already fix."""
-    fixed = fixed.copy()
-    for plane in planes:
-        fixed[plane.nodes, plane.axis] = False
-    constraints = []
-    for pattern in sorted({tuple(np.nonzero(row)[0]) for row in fixed if row.any()}):
-        nodes = np.nonzero((fixed == np.isin(np.arange(3), pattern)).all(axis=1))[0]
-        constraints.append(Clamp(mesh, nodes, components=pattern))
-    return constraints
+    clamps = [Clamp(mesh, np.nonzero((fixed == np.isin(np.arange(3), pattern)).all(axis=1))[0], components=pattern)
+              for pattern in sorted({tuple(np.nonzero(row)[0]) for row in fixed if row.any()})]
+    return off_planes(planes, *clamps)
 
 
 def _octant_planes(L: float) -> list:
@@ -266,25 +261,107 @@ def radial_deflection(problem: Problem, x: np.ndarray) -> float:
 
 
 def clamped_plate(h: float = 0.1, *, R: float = 1.0, t: float = 0.01, E: float = 1e7, nu: float = 0.3,
-                  P: float = 1e-4, band_width: float | None = None, structured: bool = False) -> Problem:
+                  P: float = 1e-4, band_width: float | None = None, structured: bool = False,
+                  model: str = "full") -> Problem:
     """Clamped circular plate under a centre point load (spec 2.4, Table 2.4).
 
     The rim band (nodes within ``band_width`` of the circumference, default two
     mean edge lengths) is clamped; force ``P`` in -z acts on the centre vertex.
     Reference (Kirchhoff plate): ``w = P R_eff^2 / (16 pi D)`` with
     ``R_eff = R - band_width / 2`` and ``D = E t^3 / (12 (1 - nu^2))``.
+
+    model
+        ``"full"``: the gmsh disc (``mesh.disc``).  ``"quarter"``: the quarter
+        ``x, y >= 0`` (``mesh.sector``) with ``SymmetryPlane`` x = 0 and y = 0,
+        load ``P / 4``.  ``"mirrored"``: the full model on that quarter mesh
+        mirrored into a disc (the quarter model's second method).  The quarter
+        and mirrored models take the band width of the quarter mesh (default
+        two of its mean edge lengths), so both clamp the same nodes.
     """
-    mesh = meshes.disc(R, h, structured=structured)
-    w_band = 2.0 * mesh.mean_edge_length() if band_width is None else float(band_width)
-    rim = band_nodes(mesh, np.ones(mesh.n_vertices, bool), width=w_band)
-    centre = np.array([meshes.vertices_near(mesh, [0.0, 0.0, 0.0], tol=1e-9 * R)])
+    if model not in ("full", "quarter", "mirrored"):
+        raise ValueError(f"model must be 'full', 'quarter' or 'mirrored'; got {model!r}")
     material = Material(E, nu, t)
-    shell = ShellEnergy(mesh, material)
+    if model == "full":
+        mesh = quarter = meshes.disc(R, h, structured=structured)
+        planes, mirrored, share = [], None, 1.0
+        on_rim = np.ones(mesh.n_vertices, bool)  # the whole boundary
+    else:
+        quarter = meshes.sector(R, np.pi / 2, h)
+        planes = coordinate_planes(quarter, [(0, 0.0), (1, 0.0)], 1e-9 * R)
+        mirrored = MirroredMesh(quarter, planes)
+        mesh, share = (quarter, 0.25) if model == "quarter" else (mirrored.mesh, 1.0)
+        planes = planes if model == "quarter" else []
+        on_rim = np.abs(np.linalg.norm(mesh.X, axis=1) - R) <= 1e-7 * R
+    w_band = 2.0 * quarter.mean_edge_length() if band_width is None else float(band_width)
+    rim = band_nodes(mesh, on_rim, width=w_band)
+    centre = np.array([meshes.vertices_near(mesh, [0.0, 0.0, 0.0], tol=1e-9 * R)])
+    shell = SymmetricShellEnergy(mesh, material, planes) if planes else ShellEnergy(mesh, material)
     R_eff = R - 0.5 * w_band
     reference = P * R_eff**2 / (16.0 * np.pi * material.bending_stiffness)
-    forms = shell + NodalLoad(mesh, centre, (0.0, 0.0, -P))
-    return Problem("clamped_plate", mesh, shell, forms, [Clamp(mesh, rim)], reference, centre,
-                   info=dict(R=R, t=t, E=E, nu=nu, P=P, w_band=w_band, R_eff=R_eff, rim=rim))
+    forms = shell + NodalLoad(mesh, centre, (0.0, 0.0, -share * P))
+    fixed = np.zeros((mesh.n_vertices, 3), bool)
+    fixed[rim] = True
+    constraints = planes + supports_off_planes(mesh, fixed, planes)
+    return Problem("clamped_plate", mesh, shell, forms, constraints, reference, centre,
+                   info=dict(R=R, t=t, E=E, nu=nu, P=P, w_band=w_band, R_eff=R_eff, rim=rim, model=model,
+                             mirrored=mirrored))
+
+
+def scordelis_lo_roof(h: float = 2.5, *, R: float = 25.0, L: float = 50.0, angle_deg: float = 40.0,
+                      t: float = 0.25, E: float = 4.32e8, nu: float = 0.0, q: float = 90.0,
+                      load_factor: float = 1e-3, model: str = "quarter", structured: bool = False) -> Problem:
+    """Scordelis-Lo roof (MacNeal-Harder obstacle course): a cylindrical panel under its own weight.
+
+    Axis y, ``y in [0, L]``, ``phi in [-angle, angle]`` about the crown at +z
+    (``x = R sin phi``, ``z = R cos phi``); weight ``q`` per reference area in
+    -z (lumped by area, the consistent load of P1 for a uniform load); rigid
+    diaphragms ``u_x = u_z = 0`` at ``y = 0`` and ``y = L``; free straight
+    edges.  ``reference`` is the published vertical displacement at the
+    midpoint of a free edge, 0.3024 (length units; the linear shallow-shell
+    value of MacNeal and Harder 1985).  The energy is nonlinear, so the load is
+    applied times ``load_factor`` (default 1e-3, deep in the linear range) and
+    ``scordelis_lo_deflection`` divides the displacement by it.
+
+    model
+        ``"quarter"``: ``phi in [0, angle]``, ``y in [0, L/2]`` with
+        ``SymmetryPlane`` x = 0 and y = L/2.  ``"full"``: the whole roof on that
+        quarter mesh mirrored in both planes; its axial rigid translation is
+        removed by ``u_y = 0`` at the crown vertex of ``y = L/2`` (zero there by
+        symmetry).  ``measure_nodes``: the free-edge midpoint(s) at
+        ``y = L/2``, ``phi = +angle`` (and ``-angle`` for the full roof).
+    """
+    if model not in ("quarter", "full"):
+        raise ValueError(f"model must be 'quarter' or 'full'; got {model!r}")
+    angle = np.radians(angle_deg)
+    patch = meshes.cylindrical_patch(R, angle, L / 2, h, structured=structured)
+    X = patch.X @ rotation_matrix((0.0, 1.0, 0.0), angle / 2).T  # phi in [-angle/2, angle/2] -> [0, angle]
+    X[np.abs(X[:, 0]) < 1e-9 * R, 0] = 0.0
+    quarter = ShellMesh(X, patch.faces)
+    planes = coordinate_planes(quarter, [(0, 0.0), (1, L / 2)], 1e-9 * R)
+    mirrored = MirroredMesh(quarter, planes)
+    mesh, share = (quarter, 0.25) if model == "quarter" else (mirrored.mesh, 1.0)
+    planes = planes if model == "quarter" else []
+    y = mesh.X[:, 1]
+    fixed = np.zeros((mesh.n_vertices, 3), bool)
+    fixed[(np.abs(y) <= 1e-9 * L) | (np.abs(y - L) <= 1e-9 * L)] = (True, False, True)
+    if model == "full":
+        fixed[meshes.vertices_near(mesh, [0.0, L / 2, R], tol=1e-9 * R), 1] = True
+    constraints = planes + supports_off_planes(mesh, fixed, planes)
+    edge = [(R * np.sin(angle), L / 2, R * np.cos(angle))] + ([(-R * np.sin(angle), L / 2, R * np.cos(angle))]
+                                                             if model == "full" else [])
+    measure = meshes.vertices_near(mesh, edge, tol=1e-6 * R)
+    material = Material(E, nu, t)
+    shell = SymmetricShellEnergy(mesh, material, planes) if planes else ShellEnergy(mesh, material)
+    weight = q * load_factor * mesh.face_areas().sum()
+    forms = shell + NodalLoad.total(mesh, np.arange(mesh.n_vertices), (0.0, 0.0, -weight), weights="area")
+    return Problem("scordelis_lo_roof", mesh, shell, forms, constraints, 0.3024, measure,
+                   info=dict(R=R, L=L, angle_deg=angle_deg, t=t, E=E, nu=nu, q=q, load_factor=load_factor,
+                             model=model, mirrored=mirrored, share=share))
+
+
+def scordelis_lo_deflection(problem: Problem, x: np.ndarray) -> float:
+    """Vertical (-z) free-edge midpoint displacement of the roof scaled to the full load (length units)."""
+    return tip_deflection(problem, x) / problem.info["load_factor"]
 
 
 def tip_deflection(problem: Problem, x: np.ndarray) -> float:

@@ -112,6 +112,26 @@ class SymmetryPlane:
         return []
 
 
+def off_planes(planes, *clamps) -> list:
+    """``Clamp``s less the DOFs that the symmetry ``planes`` fix: a support on a plane keeps its other components.
+
+    A node on the plane x = 0 in a fully clamped band becomes a clamp of its
+    y and z (the plane fixes x, at the same value); one ``Clamp`` per
+    remaining component pattern, with the given displacements.
+    """
+    from .constraints import Clamp
+
+    taken = np.concatenate([plane.claimed_dofs() for plane in planes]) if planes else np.empty(0, np.int64)
+    out = []
+    for clamp in clamps:
+        dofs = 3 * clamp.nodes[:, None] + clamp.components[None, :]
+        keep = ~np.isin(dofs, taken)
+        for pattern in np.unique(keep[keep.any(axis=1)], axis=0):
+            rows = np.nonzero((keep == pattern).all(axis=1))[0]
+            out.append(Clamp(clamp.mesh, clamp.nodes[rows], clamp.components[pattern], clamp.displacement[rows]))
+    return out
+
+
 class GhostLayer:
     """The ghost faces of a mesh's symmetry planes and the affine extension ``x_ext = A x + c_ext``.
 
