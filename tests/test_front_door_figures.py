@@ -1,4 +1,4 @@
-"""Every plotting function of post.plots and paths.figures labels its axes and its colour bar.
+"""Every plotting function of post.plots, paths.figures and topopt.plots labels its axes and its colour bar.
 
 Each function is called on tiny synthetic data; the figure is caught before it is written
 (``write_figure`` replaced) and each axes is checked: x and y labels (and z on 3D axes) set, a colour bar
@@ -11,6 +11,7 @@ import pytest
 import ddg_shell as ds
 from ddg_shell.paths import figures
 from ddg_shell.post import plots
+from ddg_shell.topopt import plots as topopt_plots
 
 
 @pytest.fixture
@@ -23,6 +24,7 @@ def caught(monkeypatch):
 
     monkeypatch.setattr(plots, "write_figure", catch)
     monkeypatch.setattr(figures, "write_figure", catch)
+    monkeypatch.setattr(topopt_plots, "write_figure", catch)
     yield figs
     for fig in figs:
         plots.pyplot().close(fig)
@@ -83,6 +85,10 @@ def calls(mesh, x):
                                                                        max_force=[1.0, 0.1])])),
         ("sweep_plot", lambda: figures.sweep_plot("f.png", SERIES, xlabel="t [mm]", ylabel="barrier [mJ]",
                                                   loglog=True, slopes=(2.0,))),
+        ("headline_plot", lambda: topopt_plots.headline_plot("f.png", [
+            dict(mesh=mesh, rho=np.linspace(0.0, 1.0, mesh.n_faces), x_folded=x, title="a", folded_title="a",
+                 lines={"neutral axis": [-0.2, 0.2]}),
+            dict(mesh=mesh, rho=np.ones(mesh.n_faces), x_folded=x, title="b", folded_title="b")])),
     ]
 
 
@@ -113,3 +119,16 @@ def test_view_colour_bar_clear_of_the_axes(caught, tmp_path, shape):
     renderer = fig.canvas.get_renderer()
     assert ax3d.get_tightbbox(renderer).x1 < cbar.get_window_extent(renderer).x0  # tick and axis labels included
     assert unlabelled(fig) == [] and cbar.get_ylabel() == "displacement"
+
+
+def test_headline_density_bar_and_line_legend(caught, shape):
+    """Fig. 5.1's helper: one density colour bar on [0, 1] and the dotted lines named in a legend."""
+    mesh, x = shape
+    topopt_plots.headline_plot("f.png", [dict(mesh=mesh, rho=np.full(mesh.n_faces, 0.5), x_folded=x, title="a",
+                                              lines={"neutral axis": [0.1]})])
+    fig = caught[-1]
+    bars = [a for a in fig.axes if id(a) in colorbar_axes(fig)]
+    assert len(bars) == 1 and bars[0].get_ylabel() == topopt_plots.DENSITY_LABEL
+    assert bars[0]._colorbar.mappable.get_clim() == (0.0, 1.0)
+    legend = fig.axes[0].get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == ["neutral axis"]
