@@ -80,7 +80,7 @@ def test_clamped_plate_centre_deflection(h, suite, targets):
 
 
 def test_octant_model_equals_full_model_on_the_mirrored_mesh(suite):
-    """The 1/8 model (with its ghost layer) reproduces the full model on the same mesh, and unfolds symmetrically."""
+    """The 1/8 model (symmetry planes, ghost faces) reproduces the full model on the same mesh, and unfolds symmetrically."""
     octant = pb.pinched_cylinder(60.0, model="octant")
     full = pb.pinched_cylinder(60.0, model="mirrored")
     assert octant.info["n_vertices_full"] == full.mesh.n_vertices

@@ -16,8 +16,9 @@ Set-up choices (also stated in the report):
   the coarsest mesh of the sequence (h = 0.5), so ``L_eff`` is the same on
   every mesh.
 * The pinched cylinder is solved as a 1/8 model (``model="octant"``) on an
-  octant mesh mirrored into a full cylinder; a ghost layer of mirrored faces
-  gives the symmetry-plane edges their bending stiffness.  The check table
+  octant mesh mirrored into a full cylinder; ``ds.SymmetryPlane`` and the
+  ghost faces of ``ds.SymmetricShellEnergy`` give the symmetry-plane edges
+  their bending stiffness.  The check table
   shows, on the coarse meshes, that it reproduces the full model on the same
   mirrored mesh.  The second mesh family, the full model on the periodic gmsh
   mesh, is checked on meshes refined at the two load points
@@ -668,8 +669,9 @@ def cylinder_benchmark(out: Path, lv: Levels, target: dict):
         f"{target['setup']['w_ref']:g} (published reference, Cirak et al.). The sequence is solved as a 1/8 model "
         "on the octant x, z >= 0, y <= L/2 "
         "of a mirror-symmetric mesh (n_verts counts the vertices of the full mirrored mesh): symmetry "
-        "u_x = 0 on x = 0, u_z = 0 on z = 0, u_y = 0 on y = L/2, load P/4 at (0, L/2, R), plus a ghost layer "
-        "of mirrored faces (zero energy) that supplies the mid-edge normals on the symmetry planes. The full "
+        "u_x = 0 on x = 0, u_z = 0 on z = 0, u_y = 0 on y = L/2 (ds.SymmetryPlane), load P/4 at (0, L/2, R); "
+        "ds.SymmetricShellEnergy supplies the mid-edge normals on the symmetry planes from ghost faces, the "
+        "mirror images of the faces on them (model vertices count no ghosts). The full "
         "models remove the rigid axial translation by u_y = 0 at the two load nodes, which lie on the symmetry "
         "plane y = L/2 where the exact solution has u_y = 0. "
         f"Observed orders (LS, last {fit}): " + ", ".join(f"{k}: p = {v:.2f}" for k, v in orders.items())
