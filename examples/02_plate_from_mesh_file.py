@@ -7,9 +7,10 @@ the script first writes a structured 48 x 48 single-diagonal grid to
 square_plate.vtu, as a user's mesher would (avoid grids whose diagonals
 alternate: they lock twist, see ddg_shell.mesh.generators).  Expected: the centre deflection
 matches Kirchhoff's clamped square plate, w = 0.00560 P a_eff^2 / D
-(Timoshenko & Woinowsky-Krieger, Table 29; a_eff = a - w_band with the clamp
-line in the middle of the band of width w_band = 2 mean edges, as spec 2.4
-takes R_eff for the disc), to about 2 % on this mesh (the error falls with h).
+(Timoshenko & Woinowsky-Krieger, Table 29), with a_eff = a - 3 s: a two-row
+band clamps 1.5 row spacings s inside each edge (``ds.band_nodes``;
+benchmarks/clamp_line.py): +1.03 % on this mesh (+3.16 / +1.03 / +0.44 / +0.32 % at
+24 / 48 / 96 / 144 cells per side), within the table's three digits (+-0.9 %).
 
     python examples/02_plate_from_mesh_file.py [MESH_FILE]
 """
@@ -46,7 +47,8 @@ def main(path: str | None = None) -> dict:
     forms = ds.ShellEnergy(mesh, material) + ds.NodalLoad(mesh, [centre], (0.0, 0.0, -P))
     result = ds.solve(forms, ds.Clamp(mesh, rim))
 
-    a_eff = a - 2.0 * mesh.mean_edge_length()  # clamp line mid-band on each side, as spec 2.4 does for the disc
+    s = np.diff(np.unique(mesh.X[:, 0])).min()  # row spacing of the grid
+    a_eff = a - 2 * 1.5 * s                     # the band's clamp line, 1.5 rows inside each edge
     w_ref = 0.00560 * P * a_eff**2 / material.bending_stiffness
     w = -(result.x[centre, 2] - mesh.X[centre, 2])
     print(f"{path}: {mesh.n_vertices} vertices, {len(rim)} clamped, {result.iterations} Newton iterations")

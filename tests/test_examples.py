@@ -12,14 +12,14 @@ def example(load_script):
 def test_01_cantilever(example):
     out = example("01_cantilever").main(h=0.25)
     assert out["converged"]
-    assert out["w"] == pytest.approx(out["w_ref"], rel=0.015)  # Euler-Bernoulli: +0.95 % at 248 vertices
+    assert out["w"] == pytest.approx(out["w_ref"], rel=0.005)  # Euler-Bernoulli with L: -0.13 % at 258 vertices
 
 
 def test_02_plate_from_mesh_file(example, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the script writes square_plate.vtu into the working directory
     out = example("02_plate_from_mesh_file").main()
     assert out["converged"] and (tmp_path / "square_plate.vtu").exists()
-    assert out["w"] == pytest.approx(out["w_ref"], rel=0.03)  # Kirchhoff: -2.2 % at 2,401 vertices
+    assert out["w"] == pytest.approx(out["w_ref"], rel=0.02)  # Kirchhoff, a_eff = a - 3 s: +1.03 % at 2,401 vertices
 
 
 def test_04_tape_spring_fold(example):
