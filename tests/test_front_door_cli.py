@@ -44,6 +44,7 @@ def test_quiet_switches_the_bars_off(argv, capsys):
     (["validate", "ch2", "--workers", "2"], ["Dask-backed suites (ch5)", "not to ch2"]),
     (["demo", "--h", "0"], ["--h", "(0, 1]"]),
     (["demo", "--h", "abc"], ["not a number"]),
+    (["demo", "--vtu", "/no/such/folder/d.vtu"], ["--vtu", "not a file in an existing folder"]),
     (["frobnicate"], ["invalid choice: 'frobnicate'"]),
 ])
 def test_input_errors_are_one_line(capsys, argv, needles):
@@ -91,3 +92,18 @@ def test_validate_estimates_and_dask_options(capsys, monkeypatch, tmp_path):
     assert seen == {"a": ("3", "tcp://127.0.0.1:8786", True), "b": ("3", "tcp://127.0.0.1:8786", True)}
     assert "DDG_SHELL_DASK_WORKERS" not in os.environ and "DDG_SHELL_DASK_SCHEDULER" not in os.environ
     assert (tmp_path / "index.md").is_file()
+
+
+def test_demo_writes_its_vtu(capsys, tmp_path):
+    """The demo's VTU holds the state it reports: the mean tip deflection printed as w_num."""
+    import meshio
+
+    path = tmp_path / "demo.vtu"
+    assert cli.main(["demo", "--vtu", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"deformed state: {path}" in out
+    w_printed = float(out.split("w_num = ")[1].split()[0])
+    m = meshio.read(path)
+    X = m.points - m.point_data["displacement"]
+    tip = np.isclose(X[:, 0], 10.0)
+    assert -m.point_data["displacement"][tip, 2].mean() == pytest.approx(w_printed, rel=1e-6)

@@ -79,7 +79,15 @@ def _load_suite(name: str):
 def _cmd_demo(args) -> int:
     from .problems import cantilever_demo
 
-    out = cantilever_demo(h=args.h)
+    vtu = Path(args.vtu)
+    if vtu.is_dir() or not vtu.parent.is_dir():
+        raise UsageError(f"--vtu {vtu}: not a file in an existing folder")
+    print("Solving the spec's cantilever (the first run after an install also compiles the numba kernels, "
+          "1-3 min on 2 cores; later runs load them from numba's cache) ...", flush=True)
+    try:
+        out = cantilever_demo(h=args.h, vtu=vtu)
+    except PermissionError as err:
+        raise UsageError(f"--vtu {vtu}: {err.strerror}") from None
     return 0 if out["converged"] and out["rel_error"] < 0.02 else 1
 
 
@@ -216,6 +224,8 @@ def _main(argv) -> int:
     demo = sub.add_parser("demo", help="solve the spec's cantilever on a small mesh and compare with Euler-Bernoulli")
     demo.add_argument("--h", type=_edge_length, default=0.25,
                       help="target edge length in (0, 1] (default 0.25: ~250 vertices)")
+    demo.add_argument("--vtu", default="ddg_shell_demo.vtu",
+                      help="VTU file for the deformed state (default ./ddg_shell_demo.vtu)")
     demo.set_defaults(func=_cmd_demo)
     val = sub.add_parser("validate", help="run validation suites and write their reports")
     val.add_argument("suite", nargs="?", default=None, choices=[*SUITES, "all"],

@@ -370,8 +370,11 @@ def tip_deflection(problem: Problem, x: np.ndarray) -> float:
     return float(-(x[nodes, 2] - problem.mesh.X[nodes, 2]).mean())
 
 
-def cantilever_demo(h: float = 0.25, verbose: bool = True) -> dict:
-    """Solve the spec's cantilever on a small mesh; print and return deflection, reference, error, time."""
+def cantilever_demo(h: float = 0.25, verbose: bool = True, vtu=None) -> dict:
+    """Solve the spec's cantilever on a small mesh; print and return deflection, reference, error, time.
+
+    ``vtu``: path of a VTU file for the deformed state (``post.write_state``; ParaView or ``ddg-shell view``).
+    """
     t0 = time.perf_counter()
     problem = cantilever(h)
     t_setup = time.perf_counter() - t0
@@ -391,5 +394,11 @@ def cantilever_demo(h: float = 0.25, verbose: bool = True) -> dict:
         print(f"  tip deflection  w_num = {w:.6e}")
         print(f"  Euler-Bernoulli w_ref = P L_eff^3 / (3 E I) = {problem.reference:.6e} (L_eff = {i['L_eff']:.3f})")
         print(f"  ratio w_num / w_ref = {out['ratio']:.4f}, relative error {100 * out['rel_error']:.2f} %")
+    if vtu is not None:
+        from .post.state import write_state
+
+        write_state(vtu, problem.shell, result.x)
+        if verbose:
+            print(f"  deformed state: {vtu} (ParaView, or: ddg-shell view {vtu})")
     return out
 
