@@ -1,4 +1,5 @@
-"""Command line: ``ddg-shell demo``, ``ddg-shell validate [SUITE] [--level quick|full] [--out DIR]``, ``ddg-shell view``.
+"""Command line: ``ddg-shell demo [--vtu FILE]``, ``ddg-shell validate [SUITE] [--level quick|full] [--out DIR]``,
+``ddg-shell view``.
 
 Global options: ``--version``, ``-v`` (log every Newton iteration), ``--quiet`` (no progress bars; bars are
 drawn only on a terminal anyway, ``ddg_shell.progress``).  ``validate`` prints each suite's estimated run
