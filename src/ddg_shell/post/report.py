@@ -122,6 +122,40 @@ class SuiteResult:
         return cls(data["name"], checks, data["seconds"], Path(data["report"])), data["level"]
 
 
+def run_sections(name: str, title: str, level: str, out: Path, sections) -> SuiteResult:
+    """Run a validation suite's sections and write its report: the common tail of a suite's ``run``.
+
+    ``sections``: ``(section name, callable(out) -> (Markdown lines, checks, numbers))`` pairs, run in
+    order (each one's time printed).  Writes ``out/report.md`` (``# title, level ...``, the run time and
+    load average, the checks table, then the sections' lines) and ``out/results.json`` (level, time,
+    numbers, verdicts); prints every check and returns the ``SuiteResult``.
+    """
+    import os
+    import time
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start, load_start = time.perf_counter(), os.getloadavg()[0]
+    lines, checks, numbers = [], [], {}
+    for section_name, section in sections:
+        t0 = time.perf_counter()
+        sec_lines, sec_checks, numbers[section_name] = section(out)
+        lines += sec_lines
+        checks += sec_checks
+        print(f"  {section_name}: {time.perf_counter() - t0:.1f} s")
+    total = time.perf_counter() - t_start
+    head = [f"# {title}, level {level}", "", f"Run time {total:.0f} s on 2 cores (load average {load_start:.1f} at "
+            f"the start, {os.getloadavg()[0]:.1f} at the end).", "", "## Checks", "", checks_table(checks), ""]
+    atomic_write_text(out / "report.md", "\n".join(head + lines) + "\n")
+    atomic_write_text(out / "results.json", json.dumps(
+        {"level": level, "seconds": total, "numbers": numbers,
+         "checks": [dict(name=c.name, passed=c.passed, measured=c.measured) for c in checks]}, indent=1,
+        default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
+    for c in checks:
+        print(f"  [{c.verdict}] {c.name}: {c.measured}")
+    return SuiteResult(name, checks, total, out / "report.md")
+
+
 def format_value(value, fmt: str = "") -> str:
     """Format one cell: ``None``/NaN as an em dash, bools as yes/no, else ``format(value, fmt)``."""
     if value is None or (isinstance(value, float) and math.isnan(value)):

@@ -16,8 +16,6 @@ Sections (tables under ``OUT/symmetry/``; ``report.md`` links them):
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from ddg_shell import problems as pb
-from ddg_shell.checkpoint import atomic_write_text
-from ddg_shell.post import Check, Column, SuiteResult, checks_table, convergence_plot, write_table
+from ddg_shell.post import Check, Column, SuiteResult, convergence_plot, write_table
+from ddg_shell.post.report import run_sections
 
 AGREEMENT = 1e-6  # relative difference of the symmetry model's deflection from the whole model's
 
@@ -189,26 +187,5 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     if level not in LEVELS:
         raise ValueError(f"unknown level {level!r}; use one of {', '.join(LEVELS)}")
     lv = LEVELS[level]
-    out = Path(out_dir) / "symmetry"
-    out.mkdir(parents=True, exist_ok=True)
-    t_start, load_start = time.perf_counter(), os.getloadavg()[0]
-    lines, checks, numbers = [], [], {}
-    for name, section in (("pairs", pairs_section), ("roof", roof_section)):
-        t0 = time.perf_counter()
-        sec_lines, sec_checks, sec_numbers = section(out, lv)
-        lines += sec_lines
-        checks += sec_checks
-        numbers[name] = sec_numbers
-        print(f"  {name}: {time.perf_counter() - t0:.1f} s")
-    total = time.perf_counter() - t_start
-    head = [f"# Symmetry planes (issue 19.2), level {level}", "",
-            f"Run time {total:.0f} s on 2 cores (load average {load_start:.1f} at the start, "
-            f"{os.getloadavg()[0]:.1f} at the end).", "", "## Checks", "", checks_table(checks), ""]
-    atomic_write_text(out / "report.md", "\n".join(head + lines) + "\n")
-    atomic_write_text(out / "results.json", json.dumps(
-        {"level": level, "seconds": total, "numbers": numbers,
-         "checks": [dict(name=c.name, passed=c.passed, measured=c.measured) for c in checks]}, indent=1,
-        default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
-    for c in checks:
-        print(f"  [{c.verdict}] {c.name}: {c.measured}")
-    return SuiteResult("symmetry", checks, total, out / "report.md")
+    return run_sections("symmetry", "Symmetry planes (issue 19.2)", level, Path(out_dir) / "symmetry",
+                        [("pairs", lambda out: pairs_section(out, lv)), ("roof", lambda out: roof_section(out, lv))])
