@@ -14,7 +14,11 @@ Set-up choices (also stated in the report):
 * Band clamps are two triangle rows wide (``w_band = 2 x mean edge``).  The
   fixed-width variant of the strip benchmarks keeps ``w_band`` at its value on
   the coarsest mesh of the sequence (h = 0.5), so ``L_eff`` is the same on
-  every mesh.
+  every mesh.  Sections 1-4 keep the thesis's references (``L_eff = L -
+  w_band``, ``R_eff = R - w_band / 2``), so their tables compare with its
+  tables; section 5 measures where the band actually clamps (1.5 row spacings
+  from the edge, ``ddg_shell.validation.clamp_line``) and checks the
+  references built on that line.
 * The pinched cylinder is solved as a 1/8 model (``model="octant"``) on an
   octant mesh mirrored into a full cylinder; ``ds.SymmetryPlane`` and the
   ghost faces of ``ds.SymmetricShellEnergy`` give the symmetry-plane edges
@@ -52,6 +56,7 @@ from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell import problems as pb
 from ddg_shell.constraints import ConstraintMap
+from ddg_shell.validation import clamp_line
 from ddg_shell.post import (Check, Column, SuiteResult, checks_table, convergence_plot, deformed_shape_plot,
                             error_time_plot, is_monotone, nearest_row, observed_order, profile_plot, trajectory_plot,
                             write_state, write_table)
@@ -86,6 +91,11 @@ LOAD_REFINEMENT = dict(h_factor=0.25, radius=120.0)
 PICTURE_MAX_VERTICES = 25_000  # PNG pictures from the finest mesh up to this size (matplotlib speed)
 VTU_MAX_VERTICES = 100_000  # VTU files from the finest mesh up to this size (file size)
 QUICK_BUDGET_S = 300.0
+# section 5, the band's clamp line: target h of the strips (L = 10) and discs (R = 1) of clamp_line.families
+CLAMP_LINE_SIZES = {"smoke": dict(strip=(0.5, 0.25), disc=(0.2, 0.1)),
+                    "quick": dict(strip=(0.5, 0.25, 0.125, 0.0625), disc=(0.2, 0.1, 0.05, 0.025)),
+                    "full": dict(strip=(0.5, 0.25, 0.125, 0.0625, 0.03125), disc=(0.2, 0.1, 0.05, 0.025, 0.0125))}
+CLAMP_ROWS = 1.5  # the band's clamp line, row spacings from the edge (ds.mesh.generators.CLAMP_LINE_ROWS)
 
 
 # ----------------------------------------------------------------------------- reference data
@@ -557,6 +567,9 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
         sections.append(text)
         all_checks += checks
         solver_rows.update(rows)
+    text, checks = clamp_line_benchmark(level)
+    sections.append(text)
+    all_checks += checks
 
     elapsed = time.perf_counter() - t_start
     if level == "quick":
@@ -747,6 +760,66 @@ def plate_benchmark(out: Path, lv: Levels, target: dict):
          ("deformed", files["png"][0]), ("profile", profile)],
         checks, finest_line(rows, target) + shape_note(files))
     return text, checks, {"clamped plate": rows}
+
+
+def clamp_line_benchmark(level: str):
+    """Section 5: where the two-row band clamps, on structured and gmsh meshes; returns (text, checks)."""
+    t0 = time.perf_counter()
+    fam = clamp_line.families(CLAMP_LINE_SIZES[level])
+    seconds = time.perf_counter() - t0
+    checks = clamp_line_checks(fam)
+    gmsh_strip = fam["cantilever", "gmsh"][-1]
+    text = section(
+        "5. Where the band clamps: the effective clamp line",
+        "Linear cantilever (L = 10, b = 1, t = 0.1, E = 1.2e6, nu = 0, tip force 1e-3) and clamped disc (R = 1, "
+        "t = 0.01, E = 1e7, nu = 0.3, uniform pressure 1e-3 by lumped area), each clamped by the default band "
+        "(band_nodes: nodes within 2 mean edges of the edge), on structured grids (concentric rings for the "
+        "disc) and gmsh meshes. The closed forms (Euler-Bernoulli P L_c^3 / (3 E I), Kirchhoff q R_c^4 / (64 D)) "
+        "are inverted for the clamped length, giving the measured clamp line's distance d_c from the edge, in "
+        "row spacings s (grid step; sqrt(3)/2 mean edge on gmsh meshes); d_in is the band's inner edge. The "
+        "error columns evaluate the closed form with the clamp line at the band's inner edge, mid-band (the "
+        "thesis's R_eff), and 1.5 s. 'band outside' is mesh.strip(..., clamp_band=\"root\"): the band placed "
+        "outside x = 0, compared with the physical length L. On gmsh strips the free part has a first-order "
+        f"error of its own (too stiff: d_c / s = {gmsh_strip['d_c'] / gmsh_strip['s']:.2f} at "
+        f"{gmsh_strip['n']:,} vertices, growing with the strip length), which the thesis's L_eff = L - w_band "
+        f"happens to offset; the gmsh strip rows are listed, not checked. {seconds:.0f} s in all.",
+        [("Clamp line by family", clamp_line.table(fam))], [], checks,
+        "the band clamps 1.5 row spacings from the edge, half a row inside its inner edge")
+    return text, checks
+
+
+def clamp_line_checks(fam: dict) -> list:
+    """The clamp line at 1.5 rows (structured strip, structured and gmsh disc), second-order convergence with it,
+    and the band outside the strip."""
+    checks = []
+    for (problem, kind), limit in ((("cantilever", "structured"), 0.005), (("disc", "structured"), 0.02),
+                                   (("disc", "gmsh"), 0.05)):
+        r = fam[problem, kind][-1]
+        rows = r["d_c"] / r["s"]
+        checks.append(Check(f"clamp line: {problem}, {kind}", f"vs {'Euler-Bernoulli' if problem == 'cantilever' else 'Kirchhoff'} "
+                            f"(closed form) inverted for the clamped length: the clamp line {CLAMP_ROWS} row spacings "
+                            f"from the edge within {limit} rows on the finest mesh",
+                            f"{rows:.4f} rows at {r['n']:,} vertices", bool(abs(rows - CLAMP_ROWS) < limit and
+                                                                             r["converged"]),
+                            reference=CLAMP_ROWS, value=rows, mesh=f"{r['n']:,} vertices", seconds=r["seconds"],
+                            basis="closed form"))
+    rows = fam["cantilever", "structured"]
+    errors = [abs(clamp_line.error(r, CLAMP_ROWS * r["s"])) for r in rows]
+    order = observed_order([r["s"] for r in rows[-3:]], errors[-3:])
+    checks.append(Check("clamp line: second order with it", "vs Euler-Bernoulli (closed form) with L_c = L - 1.5 s, "
+                        "structured strips: observed order >= 1.8 over the three finest meshes and error < 0.01 % "
+                        "on the finest", f"p = {order:.2f}; " + " -> ".join(f"{100 * e:.4f} %" for e in errors),
+                        bool(order >= 1.8 and errors[-1] < 1e-4) if len(rows) >= 3 else None,
+                        reference=1.0, value=1.0 + errors[-1],
+                        mesh=f"{rows[-1]['n']:,} vertices", seconds=rows[-1]["seconds"], basis="closed form"))
+    r = fam["band outside", "structured"][-1]
+    err = clamp_line.error(r, 0.0)
+    checks.append(Check("clamp line: band outside the strip", "vs Euler-Bernoulli (closed form) with the physical "
+                        "length L, strip(clamp_band='root'), structured: error < 0.02 % on the finest mesh",
+                        f"{100 * err:+.4f} % at {r['n']:,} vertices", bool(abs(err) < 2e-4 and r["converged"]),
+                        reference=1.0, value=1.0 + err, mesh=f"{r['n']:,} vertices", seconds=r["seconds"],
+                        basis="closed form"))
+    return checks
 
 
 def write_report(out: Path, level: str, elapsed: float, checks: list, sections: list, solver_tables: list,
