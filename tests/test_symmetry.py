@@ -168,3 +168,9 @@ def test_readme_quarter_plate_snippet():
     assert result.converged and w == pytest.approx(1.9051e-06, rel=1e-4)
     problem = pb.clamped_plate(0.05, model="quarter")
     assert pb.tip_deflection(problem, problem.solve().x) == pytest.approx(w, rel=1e-12)
+
+
+def test_off_planes_refuses_a_clamp_on_an_oblique_plane():
+    mesh, planes = _quarter_patch(0.5)
+    with pytest.raises(ConstraintError, match="oblique symmetry plane"):
+        ds.symmetry.off_planes(planes, ds.Clamp(mesh, planes[0].nodes[:2]))

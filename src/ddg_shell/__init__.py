@@ -5,7 +5,7 @@ term plus a quadratic bending term of a mid-edge-normal second fundamental
 form, with exact gradients and Hessians.  See README.md for a walk-through.
 """
 
-from . import constraints, dynamics, mesh, operators, post, shell, solvers
+from . import constraints, dynamics, mesh, operators, post, shell, solvers, symmetry
 from .constraints import (Clamp, ConstraintMap, PrescribedRotation, RigidBlock, RigidTranslation, band_nodes,
                           reaction_forces, reaction_moment)
 from .errors import ConstraintError, DDGShellError, MaterialError, MechanismWarning, MeshError
@@ -17,7 +17,7 @@ from .solvers import SolveResult, continuation, solve
 from .symmetry import MirroredMesh, SymmetricShellEnergy, SymmetryPlane
 
 __all__ = [
-    "mesh", "constraints", "operators", "solvers", "post", "shell", "ShellMesh", "Material", "Form", "FormSum", "ShellEnergy", "NodalLoad",
+    "mesh", "constraints", "operators", "symmetry", "solvers", "post", "shell", "ShellMesh", "Material", "Form", "FormSum", "ShellEnergy", "NodalLoad",
     "Springs", "Pressure", "BodyLoad", "LineLoad", "FollowerMoment", "solve_at_volume", "loads", "Clamp", "RigidBlock", "RigidTranslation", "PrescribedRotation", "ConstraintMap", "band_nodes",
     "SymmetryPlane", "SymmetricShellEnergy", "MirroredMesh",
     "reaction_forces", "reaction_moment", "solve", "SolveResult", "continuation",

@@ -14,6 +14,7 @@ import numpy as np
 from . import mesh as meshes
 from .constraints import Clamp, band_nodes, rotation_matrix
 from .forms import Form, NodalLoad, ShellEnergy
+from .loads import BodyLoad
 from .materials import Material
 from .mesh.shell_mesh import ShellMesh
 from .solvers.newton import SolveResult, solve
@@ -314,7 +315,7 @@ def scordelis_lo_roof(h: float = 2.5, *, R: float = 25.0, L: float = 50.0, angle
 
     Axis y, ``y in [0, L]``, ``phi in [-angle, angle]`` about the crown at +z
     (``x = R sin phi``, ``z = R cos phi``); weight ``q`` per reference area in
-    -z (lumped by area, the consistent load of P1 for a uniform load); rigid
+    -z (``BodyLoad``: area / 3 to each vertex of a face, the consistent P1 load); rigid
     diaphragms ``u_x = u_z = 0`` at ``y = 0`` and ``y = L``; free straight
     edges.  ``reference`` is the published vertical displacement at the
     midpoint of a free edge, 0.3024 (length units; the linear shallow-shell
@@ -352,8 +353,7 @@ def scordelis_lo_roof(h: float = 2.5, *, R: float = 25.0, L: float = 50.0, angle
     measure = meshes.vertices_near(mesh, edge, tol=1e-6 * R)
     material = Material(E, nu, t)
     shell = SymmetricShellEnergy(mesh, material, planes) if planes else ShellEnergy(mesh, material)
-    weight = q * load_factor * mesh.face_areas().sum()
-    forms = shell + NodalLoad.total(mesh, np.arange(mesh.n_vertices), (0.0, 0.0, -weight), weights="area")
+    forms = shell + BodyLoad(mesh, (0.0, 0.0, -q * load_factor))
     return Problem("scordelis_lo_roof", mesh, shell, forms, constraints, 0.3024, measure,
                    info=dict(R=R, L=L, angle_deg=angle_deg, t=t, E=E, nu=nu, q=q, load_factor=load_factor,
                              model=model, mirrored=mirrored, share=share))

@@ -52,8 +52,8 @@ class SymmetryPlane:
     (``normal`` along an axis) that is one fixed component per node (a
     selection, like ``Clamp(..., components=(axis,))``); for an oblique plane
     each node gets two in-plane unknowns.  Another constraint must not claim
-    the same DOFs: a support on the plane keeps only its other components
-    (``Clamp(mesh, corner, components=(2,))``).
+    the same DOFs: a support on a coordinate plane keeps only its other
+    components (``off_planes(planes, clamp)`` splits a clamp that way).
     """
 
     def __init__(self, mesh: ShellMesh, nodes, normal, point):
@@ -117,13 +117,20 @@ def off_planes(planes, *clamps) -> list:
 
     A node on the plane x = 0 in a fully clamped band becomes a clamp of its
     y and z (the plane fixes x, at the same value); one ``Clamp`` per
-    remaining component pattern, with the given displacements.
+    remaining component pattern, with the given displacements.  Coordinate
+    planes only: an oblique plane owns all three components of its nodes
+    (``ConstraintError`` if a clamp reaches one).
     """
     from .constraints import Clamp
 
     taken = np.concatenate([plane.claimed_dofs() for plane in planes]) if planes else np.empty(0, np.int64)
+    oblique = [plane.nodes for plane in planes if plane.axis is None]
     out = []
     for clamp in clamps:
+        shared = np.intersect1d(clamp.nodes, np.concatenate(oblique)) if oblique else []
+        if len(shared):
+            raise ConstraintError(f"off_planes: clamp nodes {shared[:10].tolist()} lie on an oblique symmetry plane, "
+                                  "which moves them in its plane; leave them out of the clamp or of the plane")
         dofs = 3 * clamp.nodes[:, None] + clamp.components[None, :]
         keep = ~np.isin(dofs, taken)
         for pattern in np.unique(keep[keep.any(axis=1)], axis=0):
