@@ -1,4 +1,4 @@
-"""Chapter 5 report helpers on synthetic cells: the Table 5.2 comparison paragraph."""
+"""Chapter 5 report helpers on synthetic cells: the Table 5.2 comparison paragraph, the exponent section."""
 
 import importlib
 
@@ -15,3 +15,49 @@ def test_table_5_2_summary_counts_status_pairs_and_compares_C():
     # C against the spec where both have a design: -5 % and +12 %; median +3.5 %, one within 10 %
     assert "(2 cells)" in text and "+3.5% (median; range -5.0% to +12.0%)" in text
     assert text.endswith("1 within 10%.")
+
+
+def test_exponent_section_fits_the_stored_sweeps_and_gates_only_the_calibrated_column(tmp_path):
+    """Synthetic cells: |M| = spec * (p / 2.3)^-0.4 and C 8 % low in every Table 5.1 cell, so the stored sweeps at
+    p = 2 and 2.4 give a secant step to p = 2.3, which the fit then wants to run: the section reports the best
+    exponent run (2.4), not converged; then with the p = 2.3 sweep stored it converges there.  Headline
+    |M| <= 3 cells: a 12 % penalty at p = 2.3 (pass), none at p = 2 (the a-priori column: not run)."""
+    import json
+
+    e = importlib.import_module("ddg_shell.validation.ch5_exponent")
+    out = tmp_path / "ch5"
+    c_ref, m_ref = e.observed()
+
+    def store(p, cells, values):
+        for c, (C, M) in zip(cells, values):
+            (e.root(out, p) / c.key).mkdir(parents=True, exist_ok=True)
+            (e.root(out, p) / c.key / "result.json").write_text(json.dumps(
+                dict(key=c.key, status="ok", C=C, M=M, time=1.0, vertices=1874)))
+
+    def sweep(p):
+        store(p, e.table_cells(p), zip(0.92 * c_ref, m_ref * (p / 2.3) ** -0.4))
+
+    sweep(2.0), sweep(2.4)
+    lines, checks = e.section(out)
+    text = "\n".join(lines)
+    assert "Calibrated: p = **2.4**" in text and "the fit would run p = 2.3 next" in text
+    sweep(2.3)
+    base = 0.92 * c_ref[3]  # the V_f 0.90, d 1.00 cell
+    store(2.3, e.prediction_cells(2.3, [e.HEADLINE], (3.0,)), [(1.12 * base, 3.0)])
+    lines, checks = e.section(out)
+    text = "\n".join(lines)
+    assert "Calibrated: p = **2.3**" in text and "converged" in text
+    by_name = {c.name: c for c in checks}
+    calibrated = [c for c in checks if "(calibrated)" in c.name]
+    a_priori = [c for c in checks if "(a priori" in c.name]
+    assert len(calibrated) == len(a_priori) == 3
+    assert all(c.gated and c.basis == "calibrated-then-predicted" for c in calibrated)
+    assert not any(c.gated for c in a_priori)
+    fits = next(c for c in calibrated if "Table 5.1" in c.name)
+    assert fits.passed and "16 of 16" in fits.measured
+    head = next(c for c in calibrated if "headline" in c.name)
+    assert head.passed and "penalty +12.0%" in head.measured
+    assert next(c for c in a_priori if "headline" in c.name).passed is None
+    share = next(c for c in calibrated if "Table 5.2" in c.name)  # the headline is Table 5.2's (3, 0.90, 1.00)
+    assert share.passed and share.measured == "1 of 1 (100%)"  # C 0.3967 vs the spec's 0.423: -6.2 %
+    assert len(by_name) == 6
