@@ -8,7 +8,8 @@ traces pressure-volume curves past limit points (volume control).
 from .distributed import BodyLoad, LineLoad, edges_of
 from .moment import FollowerMoment
 from .pressure import Pressure
+from .supports import sphere_supports
 from .volume_control import VolumeControlResult, solve_at_volume
 
 __all__ = ["Pressure", "BodyLoad", "LineLoad", "FollowerMoment", "edges_of", "solve_at_volume",
-           "VolumeControlResult"]
+           "VolumeControlResult", "sphere_supports"]
