@@ -249,7 +249,17 @@ def test_crossing_is_bracketed_by_predicted_steps():
     Ic = 0.01234
     sweep = _FakeSweep(lambda i: 1e-10 * (Ic - i) / Ic)
     lo, hi = sweep.state(0.01), sweep.state(0.02)
-    bif, _ = sweep._locate(lo, hi, 0.0025, 1e-13, 0.1, 0.05, (), [sweep.state(0.005)])
+    bif, _ = sweep._locate(lo, hi, 0.0025, 1e-13, 0.1, 0.05, ())
     assert bif.bracket[1] - bif.bracket[0] <= 0.0025 / 4
     assert bif.bracket[0] <= Ic <= bif.bracket[1] and bif.intensity == pytest.approx(Ic, abs=1e-9)
     assert len(sweep.trials) == 2
+
+
+def test_jump_bracket_is_bisected():
+    """A bracket bounded by a jump off the branch (aspect drop, positive eigenvalue: nothing to interpolate)
+    is bisected from the stable side: the trials are the midpoints."""
+    sweep = _FakeSweep(lambda i: 1e-10, aspect=lambda i: 0.9 if i < 0.0137 else 0.6)
+    lo, hi = sweep.state(0.01), sweep.state(0.02)
+    bif, _ = sweep._locate(lo, hi, 0.0025, 1e-13, 0.1, 0.05, ())
+    assert sweep.trials[:3] == pytest.approx([0.015, 0.0125, 0.01375])
+    assert bif.bracket[0] <= 0.0137 <= bif.bracket[1] <= bif.bracket[0] + 0.0025 / 4

@@ -20,11 +20,13 @@ Detection and location
     around the minimum is halved until the bracket is narrower than
     ``resolution / 2``.  A crossing's bracket ``(last stable primary state,
     first state past)`` is narrowed, always restarting from the stable side,
-    until it is narrower than ``resolution / 4``: coarse to fine, each trial is
-    placed ``0.4 resolution / 4`` from the predicted crossing (the secant of the
-    lowest eigenvalue across the bracket, or its zero extrapolated from the
-    last two stable states) on the side of the bracket's longer part, so that
-    two right predictions close it; after a wrong one the next trial bisects.
+    until it is narrower than ``resolution / 4``: while the bracket's upper end
+    is a saddle of the primary branch (an eigenvalue crossing), each trial is
+    placed ``0.4 resolution / 4`` from the crossing predicted by the secant of
+    the lowest eigenvalue across the bracket, on the side of the bracket's
+    longer part, so that two right predictions close it (after a wrong one the
+    next trial bisects); a bracket bounded by a jump off the branch (no
+    eigenvalue to interpolate) is bisected.
     The critical intensity is the zero of the lowest
     eigenvalue interpolated linearly across the final bracket when both ends
     lie on the primary branch, else the bracket's midpoint; either way it is
@@ -130,22 +132,19 @@ def _dip(lo, mid, hi, lam0: float) -> "Bifurcation":
                        "a crossing: an imperfect bifurcation", None, (lo.lambda_min, hi.lambda_min))
 
 
-def _trial(stable: list, lo, upper: float, primary_hi, width: float):
-    """A predicted intensity inside the bracket ``(lo, upper)`` and whether it is expected past the instability.
+def _trial(lo, upper: float, primary_hi, width: float):
+    """The next intensity inside the bracket ``(lo, upper)`` and whether it is expected past the crossing.
 
-    The crossing is predicted by the secant of the lowest eigenvalue between ``lo`` and ``primary_hi`` (a
-    primary state past a crossing), else by its zero extrapolated from the last two stable states; the
-    trial lies ``0.4 width`` from the prediction on the side of the bracket's longer part, so that two
-    right predictions close the bracket to below ``width``; it is kept within the bracket's inner 80 %.
-    Without a prediction: the midpoint, no expectation.
+    With a primary saddle ``primary_hi`` past an eigenvalue crossing, the crossing is predicted by the
+    secant of the lowest eigenvalue between ``lo`` and it; the trial lies ``0.4 width`` from the prediction
+    on the side of the bracket's longer part, so that two right predictions close the bracket to below
+    ``width``; it is kept within the bracket's inner 80 %.  Otherwise (a jump off the branch, or a failed
+    solve, bounds the bracket: no eigenvalue to interpolate) the midpoint, no expectation.
     """
     a, b = lo.intensity, upper
-    if primary_hi is not None and primary_hi.lambda_min < 0 < lo.lambda_min:
-        pred = a + (primary_hi.intensity - a) * lo.lambda_min / (lo.lambda_min - primary_hi.lambda_min)
-    else:
-        pred = _eigenvalue_zero(stable)
-    if not np.isfinite(pred):
+    if primary_hi is None or not primary_hi.lambda_min < 0 < lo.lambda_min or primary_hi.intensity != b:
         return 0.5 * (a + b), None
+    pred = a + (b - a) * lo.lambda_min / (lo.lambda_min - primary_hi.lambda_min)
     below = pred - a >= b - pred  # the stable side is the longer one: move lo up to just below the prediction
     trial = pred - 0.4 * width if below else pred + 0.4 * width
     trial = min(max(trial, a + 0.1 * (b - a)), b - 0.1 * (b - a))
@@ -416,7 +415,7 @@ class IntensitySweep:
             state = self.record(trial, res, branch)
             if detect and bifurcation is None and self._past(prev, state, lam_tol, jump_aspect):
                 bifurcation, extra = self._locate(prev, state, resolution, lam_tol, jump_aspect, switch_amplitude,
-                                                  stations, [s for s in states[:-1] if s.branch == "primary"])
+                                                  stations)
                 bifurcation.extrapolated = _eigenvalue_zero([s for s in states + extra if s.branch == "primary"
                                                              and 0 < s.intensity <= bifurcation.bracket[0]])
                 later.append(bifurcation)
@@ -478,47 +477,32 @@ class IntensitySweep:
         """Whether ``state`` lies past a loss of stability of the branch through ``stable``."""
         return state.lambda_min < -lam_tol or stable.shape.aspect - state.shape.aspect > jump_aspect
 
-    def _locate(self, lo: State, hi: State, resolution, lam_tol, jump_aspect, amplitude, stations, history=()):
-        """Narrow the bracket (lo stable, hi past; ``history`` the stable primary states before lo) by predicted
-        and bisection steps (module docstring), switch branch; returns the Bifurcation and the new states."""
-        def on_primary(top):  # a state past lo by its eigenvalue, not by a jump: the primary branch's saddle
-            return top if top.lambda_min < -lam_tol and not (lo.shape.aspect - top.shape.aspect > jump_aspect) else None
-
-        first = hi  # the state that revealed the instability
-        primary_hi = on_primary(hi)
+    def _locate(self, lo: State, hi: State, resolution, lam_tol, jump_aspect, amplitude, stations):
+        """Narrow the bracket (lo stable, hi past) by predicted and bisection steps (module docstring), switch
+        branch; returns the Bifurcation and the new states."""
+        primary_hi = hi if hi.lambda_min < -lam_tol and not (lo.shape.aspect - hi.shape.aspect > jump_aspect) else None
         new_states = []  # stable primary states found while bisecting, in increasing intensity
         upper = hi.intensity  # the bracket's upper bound (hi is the last state found past it)
-        found_past = [hi]  # states found past the instability, by intensity
-        failed = np.inf  # the lowest intensity without an equilibrium near the stable branch
-        stable = list(history) + [lo]
         predict, expect_past = True, None
         while upper - lo.intensity > resolution / 4.0:
-            mid, expect_past = _trial(stable, lo, upper, primary_hi, resolution / 4.0) if predict else (
+            mid, expect_past = _trial(lo, upper, primary_hi, resolution / 4.0) if predict else (
                 0.5 * (lo.intensity + upper), None)
             res = self.solve_at(mid, lo.x)
             if not res.converged and not res.negative_pivots:  # a slow solve on the stable side: more iterations
                 res = self.solve_at(mid, lo.x, max_iter=10 * self.solve_options["max_iter"])
             if not res.converged:  # no equilibrium near the stable branch: the branch has ended before mid
-                upper, primary_hi, failed = mid, None, mid
-                predict = expect_past is not False
+                upper, primary_hi = mid, None
                 continue
             state = self.record(mid, res, "primary")
             past = self._past(lo, state, lam_tol, jump_aspect)
             predict = expect_past is None or expect_past == past  # a missed prediction: bisect once
             if past:
-                found_past = sorted(found_past + [state], key=lambda st: st.intensity)
+                hi, upper = state, mid
+                jumped = lo.shape.aspect - state.shape.aspect > jump_aspect
+                primary_hi = None if jumped else state
             else:
                 lo = state
                 new_states.append(state)
-                # a state found past an earlier lo by an aspect drop may be no jump seen from this one
-                while found_past[0] is not first and not self._past(lo, found_past[0], lam_tol, jump_aspect):
-                    lo = found_past.pop(0)
-                    new_states.append(lo)
-                stable.extend(st for st in new_states if all(st is not o for o in stable))
-                new_states.sort(key=lambda st: st.intensity)
-            if found_past[0].intensity < failed:
-                hi = found_past[0]
-                upper, primary_hi = hi.intensity, on_primary(hi)
         if primary_hi is not None and primary_hi is hi and hi.intensity == upper:
             l0, l1 = lo.lambda_min, hi.lambda_min
             estimate = lo.intensity + (hi.intensity - lo.intensity) * l0 / (l0 - l1)
