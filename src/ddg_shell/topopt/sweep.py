@@ -130,8 +130,12 @@ def run_chain(specs: list, root, fold_path=None) -> list[dict]:
     return [run_cell(s, root, fold_path) for s in sorted(specs, key=lambda s: -s.moment_max)]
 
 
-def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
-    """Optimize one cell (resuming its record) and return its result dict (also ``root/<key>/result.json``)."""
+def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1, start=None) -> dict:
+    """Optimize one cell (resuming its record) and return its result dict (also ``root/<key>/result.json``).
+
+    ``start``: a ``design.npz`` (another cell's: design and both equilibria) to start from instead of the
+    uniform design or the nearest looser bound; recorded in the result as ``start``.
+    """
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, str(threads))
     out = Path(root) / spec.key
@@ -145,7 +149,8 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
     t0 = time.perf_counter()
     problem = build(spec)
     xi_init = None
-    start = _start_design(spec, Path(root)) if spec.moment_max is not None and spec.start_from_baseline else None
+    if start is None and spec.moment_max is not None and spec.start_from_baseline:
+        start = _start_design(spec, Path(root))
     if start is not None:
         f = load_npz(start)  # continue from the nearest looser bound's design (or the unconstrained one)
         xi_init = f["xi"]
@@ -166,7 +171,8 @@ def run_cell(spec: CellSpec, root, fold_path=None, threads: int = 1) -> dict:
         reason = f"equilibrium lost: {err}"
     result = dict(key=spec.key, Vf=spec.Vf, d=spec.d, moment_max=spec.moment_max, h=spec.h,
                   vertices=problem.boom.mesh.n_vertices, design_variables=problem.design.n,
-                  radius=problem.design.radius, penal=spec.penal, rho_min=spec.rho_min, problem=cell_problem(spec))
+                  radius=problem.design.radius, penal=spec.penal, rho_min=spec.rho_min, problem=cell_problem(spec),
+                  start=None if start is None else str(start))
     if res is None:
         result.update(status="infeasible", reason=reason, C=None, M=None, volume=None, evaluations=0)
     else:
@@ -194,7 +200,7 @@ def _report(progress, r: dict) -> None:
 
 
 def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, progress=print,
-              eager: bool = False) -> list[dict]:
+              eager: bool = False, starts: dict | None = None) -> list[dict]:
     """Run ``cells`` (CellSpecs) through Dask; returns one result dict per cell (inactive cells included).
 
     The unconstrained baseline of every constrained cell's (V_f, d) is added
@@ -203,7 +209,8 @@ def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, pro
     ``n_workers`` single-threaded worker processes.  ``eager``: submit the
     constrained cells together with their baselines (use spare workers; a
     cell found inactive afterwards keeps its result but is reported inactive)
-    instead of after them.
+    instead of after them.  ``starts``: {cell key: design.npz} starts of unconstrained cells (``run_cell``'s
+    ``start``; e.g. the optimum of the same cell at another interpolation exponent).
     """
     distributed = optional_import("dask.distributed", "topopt", "the parallel topology sweep (run_sweep)")
     Client, LocalCluster = distributed.Client, distributed.LocalCluster
@@ -231,8 +238,9 @@ def run_sweep(cells, root, scheduler: str | None = None, n_workers: int = 2, pro
         constrained = [c for c in cells if c.moment_max is not None]
         early = constrained if eager else []
         first = base_list + early
+        starts = starts or {}
         futures = client.map(run_cell, first, [root] * len(first), [fold_paths[mesh_key(s)] for s in first],
-                             pure=False)
+                             [1] * len(first), [starts.get(s.key) for s in first], pure=False)
         done = {}
         for spec, fut in zip(first, futures):
             done[spec] = fut.result()

@@ -5,7 +5,9 @@ Protocol (calibrate-then-predict; ``topopt.calibrate``):
 1. calibrate p once by least squares on ``log |M|`` over the 16 unconstrained
    Table 5.1 cells (mesh ``CALIB_H``), starting the secant fit from the
    a-priori ``p = 2`` (``ch5_topopt.PENAL``) and ``CALIB_P1``; each fit
-   evaluation is one sweep of the 16 cells;
+   evaluation is one sweep of the 16 cells; at p != 2 each cell continues
+   from its own p = 2 optimum (``CONTINUATION``: design and equilibria, and a
+   stop after 5 + 5 evaluations of stalled compliance);
 2. with that p, *predict* the constrained headline (V_f 0.90, d 1.00,
    |M| <= 3) and Table 5.2 (the constrained cells, none of them in the fit),
    on the Table 5.2 mesh ``TABLE52_H``, as chains from the p-cells' own
@@ -36,6 +38,7 @@ import os
 import shutil
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +57,9 @@ CALIB_XTOL = 0.02  # stop when a Gauss-Newton step changes p by < 2 %
 CALIB_SWEEPS = 3  # at most this many sweeps of the 16 cells (p = 2 included): the 90-minute budget
 SHARE_C = 0.90  # Table 5.2: C within TABLE_TOL_C on at least this share of the cells where both have a design
 HEADLINE = (0.9, 1.0)
+# p != 2: each cell continues from its own p = 2 optimum (design and both equilibria), a continuation in p
+# that stops after 5 + 5 evaluations of stalled C instead of 10 + 10 (the 90-minute budget of issue 17)
+CONTINUATION = replace(ch5.SETTINGS, min_eval=5, window=5)
 
 
 class NotFinished(RuntimeError):
@@ -78,8 +84,13 @@ def root(out: Path, p: float) -> Path:
     return out / "cells" if p == ch5.PENAL else out / "exponent" / f"p{p:.3f}"
 
 
+def settings(p: float):
+    """Optimizer settings of the cells at exponent p (``CONTINUATION`` away from the a-priori p)."""
+    return ch5.SETTINGS if p == ch5.PENAL else CONTINUATION
+
+
 def table_cells(p: float) -> list:
-    return [ch5.cell(v, d, None, h=CALIB_H, penal=p) for v, d in grid()]
+    return [ch5.cell(v, d, None, h=CALIB_H, penal=p, settings=settings(p)) for v, d in grid()]
 
 
 def prediction_cells(p: float, chains: list | None = None, bounds: tuple = ch5.BOUNDS) -> list:
@@ -91,7 +102,7 @@ def prediction_cells(p: float, chains: list | None = None, bounds: tuple = ch5.B
     pairs = [HEADLINE] + [g for g in grid() if g != HEADLINE]
     if chains is not None:
         pairs = [g for g in pairs if g in chains]
-    return [ch5.cell(v, d, b, h=ch5.TABLE52_H, penal=p) for v, d in pairs for b in bounds]
+    return [ch5.cell(v, d, b, h=ch5.TABLE52_H, penal=p, settings=settings(p)) for v, d in pairs for b in bounds]
 
 
 def stored(out: Path, p: float, cells: list) -> list:
@@ -119,7 +130,9 @@ def sweep_function(out: Path, run: bool, workers: int):
         if run:
             share_solid_fold(out, p, cells[0])
             print(f"  [ch5 exponent] Table 5.1 sweep at p = {p:g}", flush=True)
-            return run_sweep(cells, root(out, p), n_workers=workers, progress=lambda s: print(s, flush=True))
+            starts = None if p == ch5.PENAL else {c.key: root(out, ch5.PENAL) / c.key / "design.npz" for c in cells}
+            return run_sweep(cells, root(out, p), n_workers=workers, progress=lambda s: print(s, flush=True),
+                             starts=starts)
         results = stored(out, p, cells)
         return None if any(r is None for r in results) else results
     return sweep
