@@ -164,12 +164,11 @@ def roof_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict]
                            y=[abs(r["error"]) for r in rows], fit=True)],
                      xlabel="R / h", ylabel="abs(w / 0.3024 - 1)", title="Scordelis-Lo roof: mesh convergence")
     steps = np.diff([r["w"] for r in rows])
-    ratio = steps[-2] / steps[-1] if len(steps) >= 2 and steps[-1] != 0 else None
     last = rows[-1]
-    trend = ("" if ratio is None else
-             f" The last two mesh halvings changed w by {steps[-2]:+.5f} and {steps[-1]:+.5f} (ratio {ratio:.1f}): "
-             f"the sequence settles about {100 * abs(last['error']):.1f} % below the published value rather than "
-             "on it.")
+    trend = ("" if len(steps) < 2 else
+             f" The mesh halvings changed w by {', '.join(f'{d:+.5f}' for d in steps)}"
+             + ("" if np.all(np.abs(steps[1:]) < np.abs(steps[:-1])) else
+                ": not a contracting sequence, so no limit is extrapolated") + ".")
     lines = ["## 2. Scordelis-Lo roof against the published value", "",
              "![convergence](roof_convergence.png)", "",
              "The quarter model (symmetry planes x = 0 and y = L/2) on gmsh meshes; the vertical displacement at the "
