@@ -43,6 +43,12 @@ at V_f 0.90 and 9.0 at V_f 0.60):
 so an exponent that brings the V_f 0.60 cells within 15 % takes the headline
 |M| outside its 10 % (at best both sit on their bounds near p = 2.35); the
 suite keeps p = 2, fixed from the headline pair before Table 5.1 was run.
+Issue 17's calibrate-then-predict column (``ch5_exponent``, part of the full
+level) fits p by least squares on Table 5.1's log |M| and predicts the
+constrained headline and Table 5.2 with it; p = 2 stays the reported default.
+
+Filter: the cone (default) or the Helmholtz PDE filter (``filter="helmholtz"``,
+r = FILTER_RADIUS / (2 sqrt 3)); both levels run the headline cell with each.
 
 No projection: the optional Heaviside projection (``MMASettings.beta_schedule``)
 was tried on the h = 2 mm cells with beta = 1, 2, 4, 8 (25 evaluations per
