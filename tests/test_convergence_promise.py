@@ -120,12 +120,11 @@ def test_a_bad_predictor_does_not_loosen_the_tolerance(strip):
 def test_load_path_with_secant_predictor_accepts_only_true_equilibria(strip):
     shell, tip, _ = _cantilever(strip)
     load = ds.NodalLoad.total(strip, tip, (0, 0, -1.0))
-    base = load.forces.copy()
     clamp = ds.Clamp(strip, ds.band_nodes(strip, lambda X: np.isclose(X[:, 0], 0)))
     forms = shell + load
 
     def set_load(value):
-        load.forces[:] = value * base
+        load.scale = value
 
     run = ds.continuation(set_load, forms, clamp, 0.0, 1.0, step=0.25, predictor="secant")
     assert run.completed and len(run.steps) >= 4

@@ -211,3 +211,25 @@ def test_balloon_volume_control_vs_closed_form():
     direct = ds.solve(shell + pressure, bcs)
     assert direct.converged
     assert (pressure.volume(direct.x) / V0) ** (1 / 3) == pytest.approx(lam, rel=1e-6)
+
+
+@pytest.mark.parametrize("incompressible", [False, True])
+def test_balloon_closed_form_is_the_shells_uniform_stretch(incompressible):
+    """The suite's closed forms against the shell energy itself: dE/dlambda / dV/dlambda of the discrete sphere
+    scaled by lambda equals the closed form times A_mesh R / (3 V_mesh) (the stretching part is exact under a
+    uniform stretch; the bending part, 1e-4 of p here, is the discrete one)."""
+    from ddg_shell.validation.loads import balloon_reference
+
+    R, t = 1.0, 0.01
+    mesh = ds.mesh.sphere(R, 0.3)
+    material = ds.Material(E=1.0, nu=0.3, thickness=t)
+    law = ds.shell.incompressible_neo_hookean() if incompressible else None
+    shell = ds.ShellEnergy(mesh, material, law=law)
+    V0 = ds.Pressure(mesh, 0.0).volume(mesh.X)
+    mesh_factor = mesh.face_areas().sum() * R / (3 * V0)
+    mu, lame = material.mu, (2 * material.mu if incompressible else material.lam)
+    for lam in (1.1, 1.5, 2.0):
+        eps = 1e-6
+        dE = (shell.energy((lam + eps) * mesh.X) - shell.energy((lam - eps) * mesh.X)) / (2 * eps)
+        p = dE / (3 * lam**2 * V0)
+        assert p == pytest.approx(mesh_factor * balloon_reference(lam, mu, lame, t, R, incompressible), rel=2e-4)

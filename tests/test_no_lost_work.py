@@ -33,11 +33,10 @@ def cantilever(E=1.0e4, force=-0.002):
     shell = ds.ShellEnergy(mesh, ds.Material(E, 0.3, 0.05))
     tip = np.nonzero(np.isclose(mesh.X[:, 0], 2.0))[0]
     load = ds.NodalLoad.total(mesh, tip, (0.0, 0.0, force))
-    unit = load.forces.copy()
     clamp = ds.Clamp(mesh, ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0.0)))
 
     def set_load(v):
-        load.forces = v * unit
+        load.scale = v
 
     def record(x, res, v):
         return {"w": float(-(x[tip, 2] - mesh.X[tip, 2]).mean())}
@@ -79,7 +78,7 @@ def test_interrupted_continuation_resumed_with_another_load_is_refused(tmp_path)
     with pytest.raises(KeyboardInterrupt):
         march((set_load, forms, constraints, interrupted), path)
     assert len(load_checkpoint(path)[1]["values"]) == 2
-    with pytest.raises(CheckpointMismatch, match=r"changed: parameter\.unit"):
+    with pytest.raises(CheckpointMismatch, match=r"changed: forms\.forms\[1\]\.forces"):
         march(cantilever(force=-0.004), path)
     resumed = march(cantilever(), path)  # the same problem resumes
     np.testing.assert_allclose(resumed.series("w"), march(cantilever(), None).series("w"), rtol=1e-9)

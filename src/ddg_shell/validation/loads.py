@@ -47,9 +47,10 @@ R, T = 1.0, 0.01
 L, B, THICK, E_STRIP = 10.0, 1.0, 0.1, 1.2e6
 
 
-def balloon_reference(lam, mu, lame, t=T, radius=R):
-    """(membrane + bending, membrane) pressure of the uniformly stretched sphere (module docstring)."""
-    return balloon_membrane(lam, mu, lame, t, radius) + t**3 * (lame + mu) * (lam - 1) / (3 * radius**3 * lam**2)
+def balloon_reference(lam, mu, lame, t=T, radius=R, incompressible=False):
+    """Membrane + bending pressure of the uniformly stretched sphere (module docstring)."""
+    return (balloon_membrane(lam, mu, lame, t, radius, incompressible)
+            + t**3 * (lame + mu) * (lam - 1) / (3 * radius**3 * lam**2))
 
 
 def balloon_membrane(lam, mu, lame, t=T, radius=R, incompressible=False):
@@ -78,7 +79,7 @@ def balloon(level: str, incompressible: bool):
             rows.append(dict(stretch=lam, converged=False, note=res.reason))
             break
         x, p, lam_prev = res.x, res.pressure, lam
-        ref = balloon_reference(lam, mu, lame)
+        ref = balloon_reference(lam, mu, lame, incompressible=incompressible)
         membrane = balloon_membrane(lam, mu, lame, incompressible=incompressible)
         rows.append(dict(stretch=lam, pressure=p, reference=ref, rel_error=p / ref - 1, membrane=membrane,
                          rel_error_membrane=p / membrane - 1, iterations=res.iterations,

@@ -91,10 +91,9 @@ def _row(group, case, result, rel_error, condition=np.nan, note=""):
 def _solve_by_load_steps(problem, n_steps):
     """Continuation in the load factor 0 -> 1 in ``n_steps`` equal steps; a summary of the run."""
     load = problem.forms.find(ds.NodalLoad)
-    base = load.forces.copy()
 
     def set_factor(f):
-        load.forces = base * f
+        load.scale = f
 
     run = ds.continuation(set_factor, problem.forms, problem.constraints, 0.0, 1.0, step=1.0 / n_steps,
                           min_step=1.0 / n_steps / 16)
@@ -248,10 +247,9 @@ def crumpled_disc(level):
     """Clamped disc under a centre load 1e6 times the spec's (linear-theory deflection ~2000 t)."""
     p = clamped_plate(SIZES[level]["disc"])
     load = p.forms.find(ds.NodalLoad)
-    base = load.forces.copy()
 
     def set_factor(f):
-        load.forces = base * f
+        load.scale = f
 
     run = ds.continuation(set_factor, p.forms, p.constraints, 0.0, 1e6, step=1e6 / 20, min_step=1e6 / 20 / 2**12,
                           record=lambda x, res, f: {"w": tip_deflection(p, x), "folds": fold_overs(p.shell, x)})
@@ -423,8 +421,7 @@ def bad_input_cases(work: Path) -> list[Hostile]:
 
     def continuation_to(stop):
         load = forms.find(ds.NodalLoad)
-        base = load.forces.copy()
-        return ds.continuation(lambda f: setattr(load, "forces", base * f), forms, clamp, 0.0, stop, step=0.5)
+        return ds.continuation(lambda f: setattr(load, "scale", f), forms, clamp, 0.0, stop, step=0.5)
 
     # files: good ones written by ddg_shell, then truncated or replaced by garbage
     files = {}
