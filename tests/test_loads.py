@@ -157,12 +157,17 @@ def test_scale_parameter(plate_mesh):
     assert pressure.energy(x) == pytest.approx(3.0 * ds.Pressure(plate_mesh, 1.0).energy(x))
 
 
-def test_follower_moment_derivatives_and_couple():
-    mesh = ds.mesh.strip(L=2.0, b=1.0, h=0.25)
-    X = mesh.X
-    end = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 2.0))
+def _strip_with_moment(L, b, M):
+    """A strip of length L and width b, clamp band at x = 0, a follower moment M about -y on the band at x = L."""
+    mesh = ds.mesh.strip(L=L, b=b, h=0.25)
+    end = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], L))
     root = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0.0))
-    moment = ds.FollowerMoment(mesh, end, (0.0, -3.0, 0.0), root=root)
+    return mesh, end, root, ds.FollowerMoment(mesh, end, (0.0, -M, 0.0), root=root)
+
+
+def test_follower_moment_derivatives_and_couple():
+    mesh, _, _, moment = _strip_with_moment(2.0, 1.0, 3.0)
+    X = mesh.X
     x = _perturbed(mesh, 0.05)
     grad_err, hess_err, asym = _fd_check(moment, x, nodes=np.unique(mesh.faces[moment.band_faces]))
     assert grad_err < RTOL and hess_err < RTOL and asym == 0.0
@@ -177,11 +182,8 @@ def test_follower_moment_derivatives_and_couple():
 
 def test_follower_moment_counts_turns():
     """A strip rolled into a circle by prescribed positions: the end's angle is 2 pi, not 0."""
-    mesh = ds.mesh.strip(L=4.0, b=0.5, h=0.25)
+    mesh, end, _, moment = _strip_with_moment(4.0, 0.5, 1.0)
     X = mesh.X
-    end = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 4.0))
-    root = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0.0))
-    moment = ds.FollowerMoment(mesh, end, (0.0, -1.0, 0.0), root=root)
     unwrapped = ds.FollowerMoment(mesh, end, (0.0, -1.0, 0.0))
     r = 4.0 / (2 * np.pi * 0.95)
     s = X[:, 0]
