@@ -9,6 +9,14 @@ Sections (each writes its table under ``OUT/dynamics/``; ``report.md`` links the
    plotted against the mesh and against run time.  The clamped plate's
    radius is the effective one of chapter 2 (``R_eff = R - band_width / 2``),
    so its error includes the band clamp's first-order offset.
+2. Pre-stress: the lowest natural frequency of the chapter-6 bistable cap
+   (R = 10 mm, t = 1 mm, E = 1.05 MPa, nu = 0.49, rim pinned, density 1e-9
+   t/mm^3 = 1000 kg/m^3: frequencies in Hz) in both stable states over a depth
+   sweep towards the bistability limit, on one structured mesh mapped onto
+   every depth (``rescaled_cap_mesh``).  No reference; the everted state's
+   lowest frequency must fall to zero at the fold, and the fold's law
+   (lambda_1 ~ sqrt(theta - theta_c), so omega^4 linear in theta) extrapolates
+   to a theta_c compared with the bisection of ``bistability_threshold``.
 """
 
 from __future__ import annotations
@@ -22,7 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from ddg_shell.checkpoint import atomic_write_text
-from ddg_shell.dynamics import plates
+from ddg_shell.dynamics import modes, plates
+from ddg_shell.mesh import spherical_cap
+from ddg_shell.operators import mass_matrix
+from ddg_shell.paths.cap_eversion import bistability_threshold, cap_eversion, rescaled_cap_mesh
 from ddg_shell.post import (Check, Column, SuiteResult, checks_table, convergence_plot, error_time_plot,
                             observed_order, write_table)
 
@@ -31,17 +42,25 @@ VERTEX_LIMIT = 10_000  # the issue's mesh budget for the 1 % targets
 
 @dataclass(frozen=True)
 class Level:
-    """Mesh sizes of one level: clamped disc (R = 1) and simply supported square (a = 1)."""
+    """Mesh sizes of one level: clamped disc (R = 1), simply supported square (a = 1), cap (mm), cap depths (deg)."""
 
     disc: tuple
     square: tuple
+    cap_h: float
+    depths: tuple
 
 
+DEPTHS = (60.0, 45.0, 38.0, 34.0, 33.0, 32.5, 32.2, 32.0)
 LEVELS = {
-    "test": Level(disc=(0.1, 0.05), square=(0.1, 0.05)),
-    "quick": Level(disc=(0.1, 0.05, 0.035, 0.025, 0.02), square=(0.1, 0.05, 0.035, 0.025)),
-    "full": Level(disc=(0.1, 0.05, 0.035, 0.025, 0.02, 0.0125), square=(0.1, 0.05, 0.035, 0.025, 0.0125)),
+    "test": Level(disc=(0.1, 0.05), square=(0.1, 0.05), cap_h=1.4, depths=(60.0, 34.0, 33.0, 32.8, 32.6)),
+    "quick": Level(disc=(0.1, 0.05, 0.035, 0.025, 0.02), square=(0.1, 0.05, 0.035, 0.025), cap_h=1.0, depths=DEPTHS),
+    "full": Level(disc=(0.1, 0.05, 0.035, 0.025, 0.02, 0.0125), square=(0.1, 0.05, 0.035, 0.025, 0.0125), cap_h=0.7,
+                  depths=DEPTHS),
 }
+CAP = dict(R=10.0, t=1.0, E=1.05, nu=0.49, rim="pinned")
+DENSITY = 1e-9  # t / mm^3 (1000 kg / m^3): with mm, N, MPa, time is in s
+BISECT = (30.0, 34.0)  # deg, the bracket of the bistability bisection; its middle is the mesh template's depth
+THETA_C_CH6 = 31.833  # deg, the ch6 quick report's bistability limit (h = 0.7, 319 vertices)
 
 PLATE_COLUMNS = [Column("vertices", "vertices"), Column("h", "h", ".4g")] + [
     Column(f"lam{i}", f"lambda^2_{i + 1}", ".4f") for i in range(6)] + [
@@ -139,6 +158,92 @@ def plate_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict
     return lines, plate_checks(disc, square), dict(disc=disc, square=square)
 
 
+CAP_COLUMNS = [Column("theta", "theta [deg]", ".4g"), Column("vertices", "vertices"),
+               Column("bistable", "everted state"), Column("f_natural", "f_1 natural [Hz]", ".2f"),
+               Column("f_natural2", "f_2 natural [Hz]", ".2f"), Column("f_everted", "f_1 everted [Hz]", ".2f"),
+               Column("f_everted2", "f_2 everted [Hz]", ".2f"), Column("certified", "certified"),
+               Column("seconds", "time [s]", ".1f")]
+
+
+def cap_rows(level: Level) -> list[dict]:
+    """Lowest two frequencies (Hz) of the natural and everted caps at each depth, one mesh topology for all."""
+    template = spherical_cap(CAP["R"], np.radians(0.5 * (BISECT[0] + BISECT[1])), level.cap_h, structured=True)
+    rows = []
+    for theta in level.depths:
+        t0 = time.perf_counter()
+        mesh = rescaled_cap_mesh(template, CAP["R"], np.radians(theta))
+        cap = cap_eversion(CAP["R"], np.radians(theta), CAP["t"], level.cap_h, CAP["E"], CAP["nu"], rim=CAP["rim"],
+                           structured=True, mesh=mesh)
+        M = mass_matrix(mesh, DENSITY * CAP["t"])
+        nat = modes(cap.shell, cap.constraints, cap.natural.x, M, k=2)
+        ev = modes(cap.shell, cap.constraints, cap.everted.x, M, k=2) if cap.bistable else None
+        rows.append(dict(theta=theta, vertices=mesh.n_vertices, bistable=cap.bistable,
+                         f_natural=nat.frequency[0], f_natural2=nat.frequency[1],
+                         f_everted=np.nan if ev is None else ev.frequency[0],
+                         f_everted2=np.nan if ev is None else ev.frequency[1],
+                         certified=nat.certified and (ev is None or ev.certified), seconds=time.perf_counter() - t0))
+        print(f"    cap theta = {theta:g} deg: natural {nat.frequency[0]:.1f} Hz, everted "
+              f"{rows[-1]['f_everted']:.1f} Hz ({rows[-1]['seconds']:.1f} s)")
+    return rows
+
+
+def fold_extrapolation(rows: list[dict]) -> float:
+    """theta_c (deg) where the least-squares line of f_1(everted)^4 against theta, over the three shallowest
+    bistable caps, crosses zero (a fold: lambda_1 ~ sqrt(theta - theta_c), omega^2 ~ lambda_1)."""
+    near = sorted([r for r in rows if r["bistable"]], key=lambda r: r["theta"])[:3]
+    slope, intercept = np.polyfit([r["theta"] for r in near], [r["f_everted"] ** 4 for r in near], 1)
+    return float(-intercept / slope)
+
+
+def prestress_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict]:
+    t0 = time.perf_counter()
+    rows = cap_rows(level)
+    bist = sorted([r for r in rows if r["bistable"]], key=lambda r: r["theta"])
+    deep, shallow = bist[-1], bist[0]
+    theta_fold = fold_extrapolation(rows)
+    bracket = bistability_threshold(CAP["R"], CAP["t"], level.cap_h, *BISECT, steps=10, rim=CAP["rim"],
+                                    E=CAP["E"], nu=CAP["nu"])  # the same template mesh as cap_rows
+    theta_bisect = 0.5 * (bracket.lo + bracket.hi)
+    seconds = time.perf_counter() - t0
+    f_ev = [r["f_everted"] for r in bist]
+    approach = [r["f_everted"] for r in bist if r["theta"] <= 34.0]
+    mesh = f"{deep['vertices']:,} vertices"
+    checks = [
+        Check("cap pre-stress: everted frequency falls to zero at the fold",
+              "physics: f_1 of the everted cap decreases with every step from 34 deg towards the bistability limit "
+              "and is below half its largest value of the sweep at the shallowest bistable depth",
+              f"f_1 everted {deep['f_everted']:.1f} Hz at {deep['theta']:g} deg, max {max(f_ev):.1f} Hz, "
+              f"{shallow['f_everted']:.1f} Hz at {shallow['theta']:g} deg",
+              bool(len(approach) >= 3 and np.all(np.diff(approach) > 0) and shallow["f_everted"] < 0.5 * max(f_ev)),
+              mesh=mesh, seconds=seconds, basis="physics"),
+        Check("cap pre-stress: fold of the frequency vs bistability bisection",
+              "vs second method: theta where f_1(everted)^4 (linear at a fold) extrapolates to zero, against the "
+              "bisection of bistability_threshold on the same mesh size; within 0.3 deg",
+              f"extrapolated {theta_fold:.3f} deg, bisection [{bracket.lo:.3f}, {bracket.hi:.3f}] deg "
+              f"(ch6 quick: {THETA_C_CH6} deg at h = 0.7)", abs(theta_fold - theta_bisect) <= 0.3,
+              reference=theta_bisect, value=theta_fold, mesh=mesh, seconds=seconds, basis="second method"),
+    ]
+    plt = __import__("ddg_shell.post", fromlist=["pyplot"]).pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    ax.plot([r["theta"] for r in rows], [r["f_natural"] for r in rows], "o-", label="natural state")
+    ax.plot([r["theta"] for r in bist], f_ev, "s-", label="everted state")
+    ax.axvline(theta_bisect, color="k", ls="--", lw=1, label=f"bistability limit (bisection) {theta_bisect:.2f} deg")
+    ax.set(xlabel="cap depth theta [deg]", ylabel="lowest natural frequency [Hz]",
+           title=f"Bistable cap (R = 10 mm, t = 1 mm), {deep['vertices']} vertices")
+    from ddg_shell.post import save_figure
+    save_figure(fig, ax, out / "cap_frequencies.png")
+    lines = ["## 2. Pre-stress: lowest frequency of the bistable cap in both states", "",
+             "![cap frequencies](cap_frequencies.png)", "",
+             f"R = 10 mm, t = 1 mm, E = 1.05 MPa, nu = 0.49, rim pinned, density {DENSITY:g} t/mm^3; structured mesh "
+             f"of target edge {level.cap_h} mm at {0.5 * (BISECT[0] + BISECT[1]):g} deg mapped onto every depth (the bisection's mesh). Modes of the reduced Hessian at each "
+             "equilibrium (geometric stiffness included) with the consistent mass. The lowest everted mode is the "
+             "axisymmetric one near the fold (the double pairs are non-axisymmetric).", "",
+             write_table(rows, CAP_COLUMNS, out / "cap_frequencies"), "",
+             f"Fold: f_1^4 of the three shallowest bistable caps extrapolates to zero at {theta_fold:.3f} deg; the "
+             f"bisection gives [{bracket.lo:.3f}, {bracket.hi:.3f}] deg on a {bracket.n_vertices}-vertex mesh.", ""]
+    return lines, checks, dict(rows=rows, theta_fold=theta_fold, bisection=[bracket.lo, bracket.hi])
+
+
 def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     """Run the dynamics validation at ``level`` ("test", "quick" or "full") into ``out_dir/dynamics/``."""
     if level not in LEVELS:
@@ -148,7 +253,7 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     out.mkdir(parents=True, exist_ok=True)
     t_start, load_start = time.perf_counter(), os.getloadavg()[0]
     lines, checks, numbers = [], [], {}
-    for name, section in (("plates", plate_section),):
+    for name, section in (("plates", plate_section), ("prestress", prestress_section)):
         t0 = time.perf_counter()
         sec_lines, sec_checks, sec_numbers = section(out, lv)
         lines += sec_lines
