@@ -91,7 +91,7 @@ def balloon(level: str, incompressible: bool):
     worst = max(done, key=lambda r: abs(r["rel_error"])) if done else None
     all_done = len(done) == len(STRETCHES)
     checks = [Check(f"balloon {name}: p(lambda)", "vs closed form (uniform stretch, membrane + bending): "
-                    "max |rel. error| < 1 % over lambda = 1.05 ... 2 at prescribed volume",
+                    "max abs. rel. error < 1 % over lambda = 1.05 ... 2 at prescribed volume",
                     f"max {abs(worst['rel_error']):.2e} at lambda {worst['stretch']:.2f}; {len(done)} of "
                     f"{len(STRETCHES)} stretches" if worst else "no converged stretch",
                     bool(all_done and abs(worst["rel_error"]) < 0.01), reference=worst and worst["reference"],
@@ -103,7 +103,7 @@ def balloon(level: str, incompressible: bool):
         past = all_done and peak["stretch"] < STRETCHES[-1] and done[-1]["pressure"] < peak["pressure"]
         checks += [
             Check("balloon incompressible NH: membrane curve", "vs closed form 2 mu t/R (1/lambda - 1/lambda^7): "
-                  "max |rel. error| < 1 %", f"max {abs(worst_m['rel_error_membrane']):.2e} at lambda "
+                  "max abs. rel. error < 1 %", f"max {abs(worst_m['rel_error_membrane']):.2e} at lambda "
                   f"{worst_m['stretch']:.2f}", bool(all_done and abs(worst_m["rel_error_membrane"]) < 0.01),
                   reference=worst_m["membrane"], value=worst_m["pressure"], mesh=size, seconds=seconds,
                   basis="closed form"),
@@ -151,7 +151,7 @@ def self_weight(level: str):
         res = ds.solve(shell + load, ds.Clamp(mesh, root))
         w = -float((res.x[tip, 2] - mesh.X[tip, 2]).mean())
         err = w / reference - 1
-        checks.append(Check(f"cantilever {name}", f"vs closed form (Euler-Bernoulli {formula}): |rel. error| < 2 %",
+        checks.append(Check(f"cantilever {name}", f"vs closed form (Euler-Bernoulli {formula}): abs. rel. error < 2 %",
                             f"w = {w:.5f} vs {reference:.5f} ({err:+.2%}); total load {np.abs(load.total_force).sum():.4g}",
                             bool(res.converged and abs(err) < 0.02), reference=reference, value=w,
                             mesh=f"{mesh.n_vertices:,} vertices", seconds=time.perf_counter() - t0,
