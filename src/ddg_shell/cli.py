@@ -69,7 +69,7 @@ SUITES = {
     "ch6": Suite("ch6_neb", 140, 3600),
     "stability": Suite("stability", 20, 900),
     "dynamics": Suite("dynamics", 120, 1800),
-    "symmetry": Suite("symmetry", 90, 600),
+    "symmetry": Suite("symmetry", 90, 440),
     "loads": Suite("loads", 240, 1200),
 }
 
