@@ -138,11 +138,11 @@ def sweep_function(out: Path, run: bool, workers: int):
     return sweep
 
 
-def calibrate(out: Path, run: bool, workers: int = 2):
+def calibrate(out: Path, run: bool, workers: int = 2, sweeps: int = CALIB_SWEEPS):
     """The ``ExponentFit`` (report-only: from the stored sweeps; NotFinished when the two first are missing)."""
     try:
         return calibrate_exponent(sweep_function(out, run, workers), observed()[1], ch5.PENAL, CALIB_P1,
-                                  xtol=CALIB_XTOL, max_sweeps=CALIB_SWEEPS)
+                                  xtol=CALIB_XTOL, max_sweeps=sweeps)
     except LookupError as err:
         raise NotFinished(str(err)) from None
 
@@ -359,6 +359,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="reports")
     parser.add_argument("--chains", default=None, help="comma-separated VF:D chains of Table 5.2 (default all)")
     parser.add_argument("--bounds", default=None, help="comma-separated |M|max of Table 5.2 (default all)")
+    parser.add_argument("--sweeps", type=int, default=CALIB_SWEEPS, help="at most this many Table 5.1 sweeps")
     parser.add_argument("--no-a-priori", action="store_true", help="predict Table 5.2 at the calibrated p only")
     parser.add_argument("--report-only", action="store_true", help="write exponent.md from finished cells")
     args = parser.parse_args(argv)
@@ -367,7 +368,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     if not args.report_only:
         workers = int(os.environ.get("DDG_SHELL_DASK_WORKERS", 2))
-        fit = calibrate(out, run=True, workers=workers)
+        fit = calibrate(out, run=True, workers=workers, sweeps=args.sweeps)
         print(f"  [ch5 exponent] calibrated p = {fit.parameter:g}", flush=True)
         chains = None if args.chains is None else [tuple(float(x) for x in c.split(":"))
                                                    for c in args.chains.split(",")]
