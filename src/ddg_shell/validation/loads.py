@@ -24,8 +24,8 @@ Cases
 * follower moment: the cantilever rolled by ``M = 2 pi E I / L`` (``FollowerMoment`` on the tip
   band, continuation in ``scale``) closes to a circle: the tip back at the root edge.  The strip's
   out-of-plane displacement is held at zero (exact for nu = 0, where the rolled strip stays a
-  cylinder): without it the path leaves the plane before the circle closes, reported as an
-  informative check on an unstructured mesh.
+  cylinder): without it the path leaves the plane before the circle closes (measured on an
+  unstructured mesh and written in the report, not a check).
 """
 
 from __future__ import annotations
@@ -34,11 +34,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse.linalg as spla
 
 import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.post import Check, SuiteResult
-from ddg_shell.post.report import Column, write_table
+from ddg_shell.post.report import Column, checks_table, write_table
+from ddg_shell.solvers import ReducedProblem
 
 # icosphere frequency k (10 k^2 + 2 vertices), cantilever mesh size, rolled-strip mesh size
 SIZES = {"quick": dict(k=16, strip=0.125, roll=0.125), "full": dict(k=22, strip=0.0625, roll=0.0625)}
@@ -160,8 +162,8 @@ def self_weight(level: str):
 
 
 def rolled_strip(h: float, structured: bool, planar: bool):
-    """Roll the cantilever by a follower moment M = 2 pi E I / L; (tip gap / L, end angle / 2 pi, completed,
-    vertices, seconds, reason)."""
+    """Roll the cantilever by a follower moment M = 2 pi E I / L: a dict of the tip gap / L, the end's turns,
+    whether the range was completed and why it stopped, vertices, seconds and ``lowest_mode`` at the last state."""
     t0 = time.perf_counter()
     mesh, _, root = _strip(h, structured)
     shell = ds.ShellEnergy(mesh, ds.Material(E=E_STRIP, nu=0.0, thickness=THICK))
@@ -172,28 +174,43 @@ def rolled_strip(h: float, structured: bool, planar: bool):
     if planar:
         constraints.append(ds.Clamp(mesh, np.setdiff1d(np.arange(mesh.n_vertices), root), components=(1,)))
     out = ds.continuation(lambda s: setattr(moment, "scale", s), shell + moment, constraints, 0.0, 1.0, step=0.05)
-    x = out.final_state if out.final_state is not None else out.steps[-1].x
+    x = out.steps[-1].x
+    moment.scale = out.steps[-1].value
     X = mesh.X
     tip, edge = np.isclose(X[:, 0], L), np.isclose(X[:, 0], 0.0)
-    gap = float(np.linalg.norm(x[tip].mean(axis=0) - X[edge].mean(axis=0))) / L
-    return gap, moment.angle(x) / (2 * np.pi), out.completed, mesh.n_vertices, time.perf_counter() - t0, out.reason
+    return dict(gap=float(np.linalg.norm(x[tip].mean(axis=0) - X[edge].mean(axis=0))) / L,
+                turns=moment.angle(x) / (2 * np.pi), completed=out.completed, reason=out.reason,
+                n=mesh.n_vertices, seconds=time.perf_counter() - t0,
+                mode=lowest_mode(shell + moment, constraints, x))
+
+
+def lowest_mode(forms, constraints, x):
+    """(lowest eigenvalue of the reduced Hessian at x, share of its mode's squared norm in y)."""
+    problem = ReducedProblem(forms, constraints)
+    values, vectors = spla.eigsh(problem.hessian(problem.unknowns(x)), k=1, sigma=-1e-3)
+    mode = (problem.cmap.P @ vectors[:, 0]).reshape(-1, 3)
+    return float(values[0]), float(np.sum(mode[:, 1] ** 2) / np.sum(mode**2))
 
 
 def follower_moment(level: str):
     h = SIZES[level]["roll"]
-    gap, turns, completed, n, seconds, reason = rolled_strip(h, structured=True, planar=True)
+    r = rolled_strip(h, structured=True, planar=True)
     checks = [Check("follower moment: cantilever rolled to a circle", "vs closed form (M = 2 pi E I / L rolls the "
                     "elastica into a full circle): tip back at the root edge within 1 % of L",
-                    f"gap {gap:.2%} of L, end turned {turns:.4f} turns, {'completed' if completed else reason}",
-                    bool(completed and gap < 0.01), reference=None, value=gap, mesh=f"{n:,} vertices (structured, "
-                    "u_y = 0)", seconds=seconds, basis="closed form")]
-    gap, turns, completed, n, seconds, reason = rolled_strip(0.25, structured=False, planar=False)
-    checks.append(Check("follower moment: unrestrained, unstructured", "informative: the same roll without u_y = 0 "
-                        "on a gmsh mesh (tip within 1 % of L)",
-                        f"{'completed' if completed else 'stopped: ' + reason}; end turned {turns:.4f} turns, "
-                        f"gap {gap:.2%} of L", bool(completed and gap < 0.01), value=gap, mesh=f"{n:,} vertices",
-                        seconds=seconds, basis="closed form", gated=False))
-    return checks
+                    f"gap {r['gap']:.2%} of L, end turned {r['turns']:.4f} turns, "
+                    f"{'completed' if r['completed'] else r['reason']}", bool(r["completed"] and r["gap"] < 0.01),
+                    value=r["gap"], mesh=f"{r['n']:,} vertices (structured, u_y = 0)", seconds=r["seconds"],
+                    basis="closed form")]
+    r = rolled_strip(0.25, structured=False, planar=False)
+    value, share = r["mode"]
+    note = (f"## Follower moment without the planar restraint\n\nA measurement, not a check: the same roll on a "
+            f"gmsh strip ({r['n']:,} vertices) without u_y = 0 "
+            f"{'completed' if r['completed'] else 'stopped (' + r['reason'] + ')'}; the end turned {r['turns']:.4f} "
+            f"turns, tip gap {r['gap']:.2%} of L ({r['seconds']:.0f} s). At the last converged state the reduced "
+            f"Hessian's lowest eigenvalue is {value:.2e} and {share:.0%} of its mode lies in y (out of the rolling "
+            "plane). The load is "
+            "conservative about its fixed axis, but it is not the moment of a section rotating in 3-D.\n")
+    return checks, note
 
 
 BALLOON_COLUMNS = [Column("stretch", "lambda", ".2f"), Column("pressure", "p", ".6e"),
@@ -217,10 +234,10 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
         sections.append(f"## Balloon, {title}\n\nR = {R}, t = {T}, E = 1, prescribed volume.\n\n{table}\n")
         print(f"  balloon {title}: {time.perf_counter() - t0:.0f} s", flush=True)
     checks += self_weight(level)
-    checks += follower_moment(level)
+    found, note = follower_moment(level)
+    checks += found
+    sections.append(note)
     total = time.perf_counter() - t0
-    from ddg_shell.post.report import checks_table
-
     report = (f"# Loads (level {level})\n\nRun time {total:.0f} s. References: closed forms (module "
               f"docstring of ddg_shell.validation.loads).\n\n{checks_table(checks)}\n\n" + "\n".join(sections))
     atomic_write_text(out / "report.md", report)
