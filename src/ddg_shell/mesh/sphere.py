@@ -31,8 +31,9 @@ def sphere(R: float, h: float) -> ShellMesh:
     ``10 k^2 + 2`` vertices and ``20 k^2`` faces, edges about ``h`` (0.8-1.2 h: the projection
     stretches the middle of each icosahedron face).  The 12 icosahedron vertices (valence 5), among them
     ``(0, 0, +-R)`` after the rotation described below, are mesh vertices.  The icosahedron is turned so that
-    a vertex sits at each pole ``(0, 0, +-R)`` and one at ``(R sin(atan 2), 0, R cos(atan 2))``.  Normals point
-    outward; no chart.
+    a vertex sits at each pole ``(0, 0, +-R)`` and one at ``(R sin(atan 2), 0, R cos(atan 2))``; for even ``k``
+    the midpoints of the ten icosahedron edges that cross the equator are vertices on ``z = 0``
+    (``loads.sphere_supports`` needs them).  Normals point outward; no chart.
     """
     _check_positive(R=R)
     _check_h(h, R, "sphere radius")
