@@ -72,7 +72,10 @@ relative to the step's displacement, both in the mass norm (``eta = |e|_M / |x_{
 a maximum norm is dominated by the accelerations of a few stiff membrane DOFs); a step
 with ``eta > tol`` is redone with ``dt * max(0.5, 0.9 sqrt(tol / eta))``, an
 accepted one lets the next grow by up to 2x; below ``dt_min`` the run stops
-with a message naming the time, the step and the reason.
+with a message naming the time, the step and the reason.  The estimate is
+relative, so a run that starts from rest with a load ramping up from zero
+drives it to ``dt_min``: there ``adaptive="newton"`` (halve only on a failed
+Newton solve, grow back by 2x per step) is the choice.
 """
 
 from __future__ import annotations
@@ -285,8 +288,8 @@ def _shells(form):
 
 def integrate(internal: Form, mass, constraints=None, *, t_end: float, dt: float, scheme: str = "midpoint",
               rho_inf: float = 0.8, x0=None, v0=None, loads: Form | None = None, load_scale=None, motion=None,
-              damping: Rayleigh | None = None, adaptive: bool = False, tol: float = 1e-3, dt_min: float | None = None,
-              dt_max: float | None = None, rtol: float = 1e-10, max_iter: int = 30, quadrature: int = 5,
+              damping: Rayleigh | None = None, adaptive: bool | str = False, tol: float = 1e-3,
+              dt_min: float | None = None, dt_max: float | None = None, rtol: float = 1e-10, max_iter: int = 30, quadrature: int = 5,
               keep_every: int = 0, callback=None, linear_solver=None) -> Trajectory:
     """Integrate the motion of ``internal`` (+ ``loads``) from ``(x0, v0)`` at t = 0 to ``t_end``.
 
@@ -302,6 +305,7 @@ def integrate(internal: Form, mass, constraints=None, *, t_end: float, dt: float
     loads : Form of the external loads (dead, follower pressure...), times ``load_scale(t)`` (default 1).
     damping : ``Rayleigh(alpha, beta)`` or None.
     adaptive, tol, dt_min, dt_max : error-controlled steps (module docstring; Newmark / generalized-alpha);
+        ``adaptive="newton"`` only halves a step whose Newton solve failed (any scheme) and lets it grow back;
         ``dt_min`` defaults to ``1e-6 dt``; a failed Newton solve halves the step when adaptive, else ends the run.
     rtol, max_iter : each step's Newton tolerance (relative to the run's force scale) and iteration cap.
     quadrature : Gauss points of the midpoint rule's averaged force (module docstring).
@@ -313,7 +317,9 @@ def integrate(internal: Form, mass, constraints=None, *, t_end: float, dt: float
         raise ValueError(f"scheme must be one of {SCHEMES}; got {scheme!r}")
     if not (np.isfinite(dt) and dt > 0 and np.isfinite(t_end) and t_end > 0):
         raise ValueError(f"dt and t_end must be positive and finite; got dt = {dt}, t_end = {t_end}")
-    if adaptive and scheme == "midpoint":
+    if adaptive not in (False, True, "newton"):
+        raise ValueError(f"adaptive must be False, True or 'newton'; got {adaptive!r}")
+    if adaptive is True and scheme == "midpoint":
         raise ValueError("adaptive steps use the Newmark error estimate: scheme 'newmark' or 'generalized-alpha'")
     t_start = time.perf_counter()
     n = internal.n_vertices
@@ -328,6 +334,8 @@ def integrate(internal: Form, mass, constraints=None, *, t_end: float, dt: float
     params = None if scheme == "midpoint" else alpha_parameters(scheme, rho_inf)
     dt_min = 1e-6 * dt if dt_min is None else dt_min
     dt_max = np.inf if dt_max is None else dt_max
+    if adaptive == "newton":
+        dt_max = min(dt_max, dt)  # halved steps grow back to dt, not beyond
 
     def set_time(t):
         if motion is not None:
@@ -370,7 +378,7 @@ def integrate(internal: Form, mass, constraints=None, *, t_end: float, dt: float
         eta = 0.0
         if result.converged:
             v_new, a_new = form.kinematics(x_new)
-            if adaptive:
+            if adaptive is True:
                 err = h**2 * abs(params[2] - 1.0 / 6.0) * (a_new - a)
                 d = x_new - x
                 eta = np.sqrt(float(err @ (M @ err)) / max(float(d @ (M @ d)), 1e-300))

@@ -17,25 +17,28 @@ Sections (each writes its table under ``OUT/dynamics/``; ``report.md`` links the
    lowest frequency must fall to zero at the fold, and the fold's law
    (lambda_1 ~ sqrt(theta - theta_c), so omega^4 linear in theta) extrapolates
    to a theta_c compared with the bisection of ``bistability_threshold``.
+3. Cap eversion by a pressure pulse (``dynamics.cap_pulse``): the threshold
+   amplitude of a one-period sin^2 follower-pressure pulse by bisection, the
+   work of the pulse at threshold against the NEB barrier of the same mesh
+   (a lower bound of the energy needed), the ratio and the switching time.
 """
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.dynamics import modes, plates
+from ddg_shell.dynamics.cap_pulse import NEB_BARRIER_MJ, CapPulse
 from ddg_shell.mesh import spherical_cap
 from ddg_shell.operators import mass_matrix
 from ddg_shell.paths.cap_eversion import bistability_threshold, cap_eversion, rescaled_cap_mesh
-from ddg_shell.post import (Check, Column, SuiteResult, checks_table, convergence_plot, error_time_plot,
-                            observed_order, write_table)
+from ddg_shell.post import (Check, Column, SuiteResult, convergence_plot, error_time_plot, observed_order, pyplot,
+                            save_figure, write_table)
+from ddg_shell.post.report import run_sections
 
 VERTEX_LIMIT = 10_000  # the issue's mesh budget for the 1 % targets
 
@@ -48,6 +51,9 @@ class Level:
     square: tuple
     cap_h: float
     depths: tuple
+    pulse_h: float = 1.4
+    pulse_bracket: tuple = (0.01, 0.02)  # MPa: does not evert, everts (0.03 does not: it snaps through and back)
+    pulse_steps: int = 4
 
 
 DEPTHS = (60.0, 45.0, 38.0, 34.0, 33.0, 32.5, 32.2, 32.0)
@@ -55,7 +61,7 @@ LEVELS = {
     "test": Level(disc=(0.1, 0.05), square=(0.1, 0.05), cap_h=1.4, depths=(60.0, 34.0, 33.0, 32.8, 32.6)),
     "quick": Level(disc=(0.1, 0.05, 0.035, 0.025, 0.02), square=(0.1, 0.05, 0.035, 0.025), cap_h=1.0, depths=DEPTHS),
     "full": Level(disc=(0.1, 0.05, 0.035, 0.025, 0.02, 0.0125), square=(0.1, 0.05, 0.035, 0.025, 0.0125), cap_h=0.7,
-                  depths=DEPTHS),
+                  depths=DEPTHS, pulse_h=1.0, pulse_steps=6),
 }
 CAP = dict(R=10.0, t=1.0, E=1.05, nu=0.49, rim="pinned")
 DENSITY = 1e-9  # t / mm^3 (1000 kg / m^3): with mm, N, MPa, time is in s
@@ -223,14 +229,13 @@ def prestress_section(out: Path, level: Level) -> tuple[list[str], list[Check], 
               f"(ch6 quick: {THETA_C_CH6} deg at h = 0.7)", abs(theta_fold - theta_bisect) <= 0.3,
               reference=theta_bisect, value=theta_fold, mesh=mesh, seconds=seconds, basis="second method"),
     ]
-    plt = __import__("ddg_shell.post", fromlist=["pyplot"]).pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.plot([r["theta"] for r in rows], [r["f_natural"] for r in rows], "o-", label="natural state")
     ax.plot([r["theta"] for r in bist], f_ev, "s-", label="everted state")
     ax.axvline(theta_bisect, color="k", ls="--", lw=1, label=f"bistability limit (bisection) {theta_bisect:.2f} deg")
     ax.set(xlabel="cap depth theta [deg]", ylabel="lowest natural frequency [Hz]",
            title=f"Bistable cap (R = 10 mm, t = 1 mm), {deep['vertices']} vertices")
-    from ddg_shell.post import save_figure
     save_figure(fig, ax, out / "cap_frequencies.png")
     lines = ["## 2. Pre-stress: lowest frequency of the bistable cap in both states", "",
              "![cap frequencies](cap_frequencies.png)", "",
@@ -244,31 +249,53 @@ def prestress_section(out: Path, level: Level) -> tuple[list[str], list[Check], 
     return lines, checks, dict(rows=rows, theta_fold=theta_fold, bisection=[bracket.lo, bracket.hi])
 
 
+def pulse_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict]:
+    t0 = time.perf_counter()
+    cap = cap_eversion(CAP["R"], np.radians(60.0), CAP["t"], level.pulse_h, CAP["E"], CAP["nu"], rim=CAP["rim"],
+                       structured=True)
+    experiment = CapPulse(cap, density=DENSITY)
+    barrier = NEB_BARRIER_MJ[level.pulse_h]
+    try:
+        below, above = experiment.threshold(*level.pulse_bracket, steps=level.pulse_steps)
+    except ValueError as err:  # the bracket did not hold, or a run stopped: the check fails and says why
+        seconds = time.perf_counter() - t0
+        check = Check("pulse eversion: work at threshold vs NEB barrier", "physics: work of the lowest everting "
+                      f"pulse >= the NEB barrier ({barrier} mJ)", f"no threshold found: {err}", False,
+                      mesh=f"{cap.mesh.n_vertices:,} vertices", seconds=seconds, basis="physics")
+        return ["## 3. Cap eversion by a pressure pulse", "", f"No threshold found: {err}", ""], [check], {}
+    seconds = time.perf_counter() - t0
+    above.trajectory.energy.write_csv(out / "pulse_energy.csv")
+    above.trajectory.energy.plot(out / "pulse_energy.png", title=f"everting pulse, A = {above.amplitude:.4g} MPa")
+    experiment.plot_apex(out / "pulse_apex.png", [(below, "below threshold"), (above, "above threshold")])
+    mesh = f"{cap.mesh.n_vertices:,} vertices"
+    checks = [Check("pulse eversion: work at threshold vs NEB barrier",
+                    f"physics: the work of the lowest everting pulse found is at least the NEB barrier of this mesh "
+                    f"({barrier} mJ, ch6 quick, h = {level.pulse_h} mm): the internal energy must pass the saddle",
+                    f"work {above.work:.3f} mJ at A = {above.amplitude:.4g} MPa (ratio {above.work / barrier:.2f}); "
+                    f"no eversion at {below.amplitude:.4g} MPa (work {below.work:.3f} mJ)", above.work >= barrier,
+                    reference=barrier, value=above.work, mesh=mesh, seconds=seconds, basis="physics")]
+    lines = ["## 3. Cap eversion by a pressure pulse", "",
+             "![apex height](pulse_apex.png) ![energies](pulse_energy.png)", "",
+             f"The ch6 cap (theta = 60 deg, structured mesh h = {level.pulse_h} mm, {mesh}) at rest in its natural "
+             f"state; follower pressure -A sin^2(pi t / tau) on every face for tau = one natural period "
+             f"({1e3 * experiment.tau:.3f} ms); generalized-alpha (rho_inf = 0.8, adaptive steps up to a twelfth of "
+             f"the period), 5 % mass-proportional damping at the first frequency ({experiment.modal.frequency[0]:.1f} "
+             f"Hz); everted = apex below the rim plane over the last period of tau + 3 periods. Bisection from "
+             f"{level.pulse_bracket} MPa, {level.pulse_steps} steps ({seconds:.0f} s).", "",
+             f"* threshold amplitude in [{below.amplitude:.4g}, {above.amplitude:.4g}] MPa;",
+             f"* work of the pulse: {below.work:.3f} mJ (no eversion), {above.work:.3f} mJ (eversion); NEB barrier "
+             f"{barrier} mJ; ratio {above.work / barrier:.2f};",
+             f"* switching time (pulse start to the apex crossing the rim plane): {1e3 * above.switching_time:.3f} ms "
+             f"({above.switching_time / experiment.period:.2f} natural periods).", ""]
+    return lines, checks, dict(low=below.amplitude, high=above.amplitude, work=above.work, work_below=below.work,
+                               barrier=barrier, switching_time=above.switching_time, period=experiment.period)
+
+
 def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     """Run the dynamics validation at ``level`` ("test", "quick" or "full") into ``out_dir/dynamics/``."""
     if level not in LEVELS:
         raise ValueError(f"unknown level {level!r}; use one of {', '.join(LEVELS)}")
     lv = LEVELS[level]
-    out = Path(out_dir) / "dynamics"
-    out.mkdir(parents=True, exist_ok=True)
-    t_start, load_start = time.perf_counter(), os.getloadavg()[0]
-    lines, checks, numbers = [], [], {}
-    for name, section in (("plates", plate_section), ("prestress", prestress_section)):
-        t0 = time.perf_counter()
-        sec_lines, sec_checks, sec_numbers = section(out, lv)
-        lines += sec_lines
-        checks += sec_checks
-        numbers[name] = sec_numbers
-        print(f"  {name}: {time.perf_counter() - t0:.1f} s")
-    total = time.perf_counter() - t_start
-    head = [f"# Dynamics (issue 22), level {level}", "",
-            f"Run time {total:.0f} s on 2 cores (load average {load_start:.1f} at the start, "
-            f"{os.getloadavg()[0]:.1f} at the end).", "", "## Checks", "", checks_table(checks), ""]
-    atomic_write_text(out / "report.md", "\n".join(head + lines) + "\n")
-    atomic_write_text(out / "results.json", json.dumps(
-        {"level": level, "seconds": total, "numbers": numbers,
-         "checks": [dict(name=c.name, passed=c.passed, measured=c.measured) for c in checks]}, indent=1,
-        default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
-    for c in checks:
-        print(f"  [{c.verdict}] {c.name}: {c.measured}")
-    return SuiteResult("dynamics", checks, total, out / "report.md")
+    sections = [(name, lambda out, section=section: section(out, lv)) for name, section in
+                (("plates", plate_section), ("prestress", prestress_section), ("pulse", pulse_section))]
+    return run_sections("dynamics", "Dynamics (issue 22)", level, Path(out_dir) / "dynamics", sections)
