@@ -63,3 +63,11 @@ def test_09_plate_modes(example):
     # dynamics suite study at 420 / 142 vertices: +6.7 ... +8.6 % (band clamp offset, O(h)) and 0.2 ... 1.9 %
     assert np.all(np.abs(clamped["lam"] / clamped["reference"] - 1) < 0.10)
     assert np.all(np.abs(square["lam"] / square["reference"] - 1) < 0.025)
+
+
+@pytest.mark.slow  # four dynamic runs of ~50 steps on 199 vertices, plus the ParaView series (about 1 min)
+def test_08_cap_snap_dynamics(example, tmp_path):
+    out = example("08_cap_snap_dynamics").main(h=1.4, low=0.01, high=0.02, steps=1, out=str(tmp_path))
+    assert out["everted"] and out["low"] == 0.015 and out["high"] == 0.02  # measured: 0.015 does not evert, 0.02 does
+    assert out["work"] >= out["barrier"]  # the NEB barrier is a lower bound of the work an everting pulse does
+    assert out["pvd"].exists() and len(list((tmp_path / "cap_snap").glob("*.vtu"))) > 10
