@@ -70,7 +70,7 @@ SUITES = {
     "stability": Suite("stability", 20, 900),
     "dynamics": Suite("dynamics", 120, 1800),
     "symmetry": Suite("symmetry", 90, 440),
-    "loads": Suite("loads", 240, 1200),
+    "loads": Suite("loads", 240, 300),
 }
 
 
