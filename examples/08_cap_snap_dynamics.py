@@ -5,7 +5,8 @@ density 1e-9 t/mm^3 (1000 kg/m^3; mm, N, MPa, s: energies in mJ).  A follower pr
 p(t) = -A sin^2(pi t / tau), tau = one natural period of the cap, pushes the apex down; the motion
 is integrated by generalized-alpha (rho_inf = 0.8) with 5 % mass-proportional damping.  The
 threshold amplitude is bracketed by bisection (eversion is not monotone in the amplitude: at
-0.03 MPa the cap snaps through and back, so the bracket starts at 0.01 / 0.02 MPa); at threshold the work of the pulse must be at least
+0.025 MPa the cap snaps through, apex at -8.5 mm, and back above the rim plane within the run, so the
+bracket starts at 0.01 / 0.02 MPa); at threshold the work of the pulse must be at least
 the NEB barrier (the lowest saddle between the wells: 2.805 mJ on this 199-vertex mesh, 2.847 mJ at
 h = 1, ch6 quick report).  Writes the everting run as a ParaView series (``cap_snap.pvd``), its
 energies (``cap_snap_energy.csv`` / ``.png``) and the apex height against time (``cap_snap_apex.png``).

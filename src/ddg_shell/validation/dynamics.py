@@ -52,7 +52,7 @@ class Level:
     cap_h: float
     depths: tuple
     pulse_h: float = 1.4
-    pulse_bracket: tuple = (0.01, 0.02)  # MPa: does not evert, everts (0.03 does not: it snaps through and back)
+    pulse_bracket: tuple = (0.01, 0.02)  # MPa: does not evert, everts (0.025 snaps through and back: not monotone)
     pulse_steps: int = 4
 
 
