@@ -278,8 +278,8 @@ def pulse_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict
              "![apex height](pulse_apex.png) ![energies](pulse_energy.png)", "",
              f"The ch6 cap (theta = 60 deg, structured mesh h = {level.pulse_h} mm, {mesh}) at rest in its natural "
              f"state; follower pressure -A sin^2(pi t / tau) on every face for tau = one natural period "
-             f"({1e3 * experiment.tau:.3f} ms); generalized-alpha (rho_inf = 0.8, adaptive steps up to a twelfth of "
-             f"the period), 5 % mass-proportional damping at the first frequency ({experiment.modal.frequency[0]:.1f} "
+             f"({1e3 * experiment.tau:.3f} ms); generalized-alpha (rho_inf = 0.8, steps of a twelfth of the period, "
+             f"halved where a Newton solve fails), 5 % mass-proportional damping at the first frequency ({experiment.modal.frequency[0]:.1f} "
              f"Hz); everted = apex below the rim plane over the last period of tau + 3 periods. Bisection from "
              f"{level.pulse_bracket} MPa, {level.pulse_steps} steps ({seconds:.0f} s).", "",
              f"* threshold amplitude in [{below.amplitude:.4g}, {above.amplitude:.4g}] MPa;",
