@@ -26,7 +26,7 @@ def test_pulse_shape_and_direction(experiment):
 
 @pytest.mark.slow  # two dynamic runs of ~50 steps on 199 vertices (1-3 min under load)
 def test_pulse_below_and_above_threshold(experiment):
-    low, high = experiment.respond(0.01), experiment.respond(0.03)
+    low, high = experiment.respond(0.01), experiment.respond(0.02)  # 0.03 is not monotone: see the suite
     assert low.everted is False and high.everted is True
     assert np.isnan(low.switching_time) and 0 < high.switching_time < experiment.tau + experiment.period
     # the barrier is a lower bound of the work an everting pulse does
