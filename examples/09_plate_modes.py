@@ -15,8 +15,6 @@ K - sigma M.  Expected at the default sizes (1,586 and 513 vertices): +2.9 to
 
 import argparse
 
-import numpy as np
-
 from ddg_shell.dynamics import plates
 
 

@@ -5,7 +5,7 @@ potential ``Phi(x_{n+1})`` (a ``Form``), so each step is one ``ds.solve``:
 the project's Newton with its line search, indefinite-Hessian shift and its
 ``converged`` promise, on the constraint map at ``t_{n+1}``; its tangent is
 the effective one ``c M / dt^2 (+ c' C / dt) + K``.  A step whose Newton
-does not converge is never accepted: with ``adaptive=True`` the step is
+does not converge is never accepted: with ``adaptive=True`` or ``"newton"`` the step is
 halved (down to ``dt_min``), otherwise the run stops with ``completed =
 False`` and the Newton reason.
 
