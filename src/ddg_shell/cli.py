@@ -68,7 +68,7 @@ SUITES = {
     "ch5": Suite("ch5_topopt", 230, 7200, dask=True),
     "ch6": Suite("ch6_neb", 140, 3600),
     "stability": Suite("stability", 20, 900),
-    "dynamics": Suite("dynamics", 120, 1800),
+    "dynamics": Suite("dynamics", 300, 3600),
     "symmetry": Suite("symmetry", 90, 440),
     "loads": Suite("loads", 240, 300),
 }
