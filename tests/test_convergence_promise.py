@@ -197,3 +197,17 @@ def test_loose_vertex_is_named(strip):
     with pytest.warns(ds.MechanismWarning, match=f"vertices \\[{loose}\\] belong to no face"):
         refused = ds.solve(forms + ds.NodalLoad(mesh, [loose], (0, 0, -0.1)), clamp)
     assert not refused.converged
+
+
+def test_round_off_floor_does_not_depend_on_the_vertex_numbering(strip):
+    """The floor is an expectation over the round-off step's signs: a renumbered mesh gets the same tolerance."""
+    perm = np.random.default_rng(3).permutation(strip.n_vertices)
+    inverse = np.argsort(perm)
+    renumbered = ds.ShellMesh(strip.X[perm], inverse[strip.faces])
+    tolerances = []
+    for mesh in (strip, renumbered):
+        _, tip, forms = _cantilever(mesh)
+        root = ds.band_nodes(mesh, lambda X: np.isclose(X[:, 0], 0))
+        result = ds.solve(forms, ds.Clamp(mesh, root), rtol=0.0, atol=0.0, max_iter=3)
+        tolerances.append(result.tolerance)
+    assert tolerances[0] > 0 and tolerances[1] == pytest.approx(tolerances[0], rel=1e-12)

@@ -33,14 +33,17 @@ with a force scale and a floor that cannot grow with the error:
   the starting residual: a secant predictor or a prescribed-rotation jump
   makes that 10^3-10^4 times the load.
 * ``floor = floor_factor * |K_ref dx|`` is the residual's round-off floor: the
-  reduced Hessian at the reference times a random step of size eps
-  ``max |X_ref|`` (positions are only known that well; measured, Newton's
-  iterates settle at 0.1-1 times it).  Stiff thin shells cannot get below it
-  in double precision; it is fixed per problem.  Where only the floor is met,
+  reduced Hessian at the reference times a round-off step dx of size
+  ``delta = eps max |X_ref|`` per DOF with random signs (positions are only
+  known that well; measured, Newton's iterates settle at 0.1-1 times it),
+  taken in expectation over the signs, ``delta ||K_ref||_F``, so that it does
+  not depend on the DOF numbering.  Stiff thin shells cannot get below it in
+  double precision; it is fixed per problem.  Where only the floor is met,
   the Newton decrement ``-dq . r`` must also be at the energy's round-off
-  (``decrement_rtol``): the floor is set by the stiff directions, the
-  decrement weighs a residual by the inverse stiffness and so sees one left
-  in the soft directions.
+  (``decrement_rtol``, or ``DECREMENT_FLOOR_FACTOR`` times the expected
+  decrement ``delta^2 sum |K_ii|`` of that round-off residual): the floor is
+  set by the stiff directions, the decrement weighs a residual by the inverse
+  stiffness and so sees one left in the soft directions.
 
 Any other stop is ``converged=False`` with a reason: the iteration cap; a
 line search that cannot decrease the energy; stagnation (see below) above
@@ -71,11 +74,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg.norm)
 
 from ..constraints import ConstraintMap, reaction_forces, reaction_moment
 from ..errors import MechanismWarning
 from .linear import get_linear_solver
 from .mechanisms import free_rigid_modes
+
+DECREMENT_FLOOR_FACTOR = 1.0
+"""The decrement test at the floor accepts up to this times the expected decrement of a round-off residual.
+Larger values are looser: at 4, the full pinched cylinder (h = 60) stopped one iteration early, 3.5e-6 off in
+its deflection; 1 keeps it within 1e-6 of the octant model (tests/test_ch2.py).  Both floors are expectations
+over the round-off step's signs, not one draw, so a renumbering of the DOFs cannot flip a verdict (one draw
+did: 4.36e-17 against 4.2e-17 on ch2's load-refined octant cylinder, h = 30)."""
 
 _log = logging.getLogger(__name__)
 
@@ -166,9 +177,9 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
         overrides the default scale (loads, reference internal force, reactions).
     decrement_rtol : where only the floor is met (``rtol * force_scale < |P^T g| <= floor``), convergence
         also needs the Newton decrement ``-dq . r`` below ``decrement_rtol`` times
-        ``|E_internal| + |W_external|`` (or below the decrement of the floor's own residual
-        ``K_ref dx_ulp``), so that round-off in the stiff directions cannot hide a residual in
-        the soft ones.
+        ``|E_internal| + |W_external|`` (or below ``DECREMENT_FLOOR_FACTOR`` times the expected
+        decrement of the floor's own residual ``K_ref dx_ulp``), so that round-off in the stiff
+        directions cannot hide a residual in the soft ones.
     patience : stop (not converged) when in this many iterations neither the best residual has halved nor
         the energy has fallen by more than 1e-9 of its magnitude (1e-4 on an indefinite Hessian: a slow
         descent off a saddle that should go on needs ``patience`` as large as ``max_iter``).
@@ -251,11 +262,9 @@ def solve(forms, constraints=None, x_init=None, *, rtol: float = 1e-8, atol: flo
     free = free_rigid_modes(_first_mesh(forms), cmap, K_ref, x_ref)
     load_scale = float(np.linalg.norm(f_ext))
     prestrain_scale = float(np.linalg.norm(cmap.reduce_vector(np.asarray(grad_ref).ravel() + f_ext_full)))
-    ulp_step = np.finfo(float).eps * float(np.abs(x_ref).max()) * np.where(
-        np.random.default_rng(0).random(cmap.n_q) < 0.5, -1.0, 1.0)
-    K_ulp = K_ref @ ulp_step
-    floor = floor_factor * float(np.linalg.norm(K_ulp))
-    decrement_floor = floor_factor**2 * abs(float(ulp_step @ K_ulp))  # the decrement of a residual K dx_ulp
+    delta = np.finfo(float).eps * float(np.abs(x_ref).max())  # round-off of a position
+    floor = floor_factor * delta * float(sp.linalg.norm(K_ref))  # E|K dx|, dx = +-delta per DOF (Frobenius)
+    decrement_floor = DECREMENT_FLOOR_FACTOR * floor_factor**2 * delta**2 * float(np.abs(K_ref.diagonal()).sum())
     constrained = cmap.constrained_dofs
 
     def tolerance_at(gradient):
