@@ -274,6 +274,9 @@ class _Walker:
         if isinstance(obj, (type, types.ModuleType, types.BuiltinFunctionType)) or callable(obj) and not hasattr(
                 obj, "__dict__"):
             return _sha1(f"{type(obj).__name__}:{getattr(obj, '__qualname__', getattr(obj, '__name__', ''))}".encode())
+        py_func = getattr(obj, "py_func", None)  # a numba dispatcher: its Python function, not its compiled
+        if isinstance(py_func, types.FunctionType):  # overloads (in-process compiles hold numba IR)
+            return self._function(py_func, path, depth)
         own = getattr(obj, "fingerprint", None)
         if callable(own) and not isinstance(obj, type):
             return self._combine(_type_name(obj), [("fingerprint", self.digest(own(), path, depth))])
