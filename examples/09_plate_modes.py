@@ -1,14 +1,15 @@
 """09 — Natural frequencies of a clamped circular plate and a simply supported square plate vs the classics.
 
 Clamped disc: R = 1, t = 0.01, E = 1e7, nu = 0.3, rho = 1, rim band clamped;
-frequency parameters lambda^2 = omega a^2 sqrt(rho t / D) with chapter 2's
-effective radius a = R - band_width / 2, against Leissa's 10.2158, 21.260
-(double), 34.877 (double), 39.771.  Square plate: side 1, boundary nodes
+frequency parameters lambda^2 = omega a^2 sqrt(rho t / D) with a = R - 1.5 s,
+the band's clamp line measured on the static clamped disc (s = row spacing,
+``validation.clamp_line``), against Leissa's 10.2158, 21.260 (double),
+34.877 (double), 39.771.  Square plate: side 1, boundary nodes
 pinned (rotation free), against pi^2 (m^2 + n^2).  Modes of the flat
 reference with the consistent P1 mass; each set certified by the inertia of
-K - sigma M.  Expected at the default sizes (1,586 and 513 vertices): +2.9 to
-+3.2 % (clamped; the band's O(h) clamp offset, 1.3 % at 9,384 vertices) and
-0.5-1.6 % (square), see the ``dynamics`` validation suite.
+K - sigma M.  Expected at the default sizes (1,586 and 513 vertices): -0.26 to
++0.08 % (clamped; 0.17 % worst at 9,384 vertices) and 0.5-1.6 % (square), see
+the ``dynamics`` validation suite.
 
     python examples/09_plate_modes.py [--h 0.05]
 """

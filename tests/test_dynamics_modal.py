@@ -9,12 +9,15 @@ from ddg_shell.operators import mass_matrix
 
 
 def test_clamped_circular_plate_vs_leissa():
-    # the dynamics suite's study: +2.9 ... +3.2 % at 1,586 vertices, falling as O(h) (1.3 % at 9,384): the band
-    # clamp's offset; the tolerance allows the measured error and no more than 1 % on top
+    # radius: the band's measured clamp line R - 1.5 s. The dynamics suite's study (quick): worst error 1.71 % at
+    # 420 vertices, then 0.26, 0.29, 0.10, 0.17 % at 1,586 ... 9,384 (not monotone); at this mesh (1,586) the six
+    # errors are -0.26 ... +0.08 %. 0.5 % allows that scatter; the mid-band radius (+2.9 ... +3.2 % here) or a clamp
+    # line half a row off (about 2 x 0.5 s / R = 2.1 %) fails
     r = plates.clamped_circular_plate(0.05)
     err = r["lam"] / r["reference"] - 1
     assert r["result"].certified and r["result"].certificate == "PARDISO inertia"
-    assert np.all(err > 0.015) and np.all(err < 0.042), err
+    assert r["a"] == pytest.approx(1.0 - 1.5 * r["s"]) and 0.03 < r["s"] < 0.05
+    assert np.all(np.abs(err) < 0.005), err
     lam = r["lam"]  # the double pairs (1 and 2 nodal diameters) come in pairs
     assert lam[2] / lam[1] - 1 < 5e-3 and lam[4] / lam[3] - 1 < 5e-3
     assert lam[1] / lam[0] > 1.5 and lam[3] / lam[2] > 1.5 and lam[5] / lam[4] > 1.1

@@ -60,8 +60,9 @@ def test_09_plate_modes(example):
     out = example("09_plate_modes").main(h=0.1)
     clamped, square = out["clamped circular"], out["simply supported square"]
     assert clamped["certified"] and square["certified"]
-    # dynamics suite study at 420 / 142 vertices: +6.7 ... +8.6 % (band clamp offset, O(h)) and 0.2 ... 1.9 %
-    assert np.all(np.abs(clamped["lam"] / clamped["reference"] - 1) < 0.10)
+    # dynamics suite study at 420 / 142 vertices: -0.04 ... +1.71 % (radius: the band's measured clamp line; the
+    # mid-band radius gave +6.7 ... +8.6 %) and 0.2 ... 1.9 %
+    assert np.all(np.abs(clamped["lam"] / clamped["reference"] - 1) < 0.025)
     assert np.all(np.abs(square["lam"] / square["reference"] - 1) < 0.025)
 
 

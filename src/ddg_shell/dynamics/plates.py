@@ -8,9 +8,14 @@ Frequency parameter ``lambda^2 = omega a^2 sqrt(rho t / D)``, ``D = E t^3 / (12 
 * simply supported square plate of side a: ``pi^2 (m^2 + n^2)`` exactly
   (Navier), the first six ``(1,1), (1,2)/(2,1), (2,2), (1,3)/(3,1)``.
 
-The circular plate is ``problems.clamped_plate`` (the rim band clamped; its
-effective radius ``a = R_eff = R - band_width / 2`` is the one chapter 2's
-static plate uses); the square plate is pinned on its boundary nodes
+The circular plate is ``problems.clamped_plate`` (the default two-row rim band
+clamped).  Its radius is the band's measured clamp line, ``a = R - 1.5 s``
+with ``s`` the row spacing of ``validation.clamp_line.row_spacing``: the
+static pressure-loaded disc of ``validation.clamp_line`` (an independent
+problem, benchmarks/results/clamp_line.md) puts the clamp line of this band
+1.5 row spacings inside the edge, second order with it; chapter 2's
+``R_eff = R - band_width / 2`` (mid-band) leaves an O(h) offset.  The
+square plate is pinned on its boundary nodes
 (position fixed, rotation free: one row of held nodes is a hinge, which is
 what simple support is).  The modes are those of the flat reference
 (``dynamics.modes`` at ``mesh.X``), with the consistent P1 mass of
@@ -31,6 +36,7 @@ from ..materials import Material
 from ..operators import mass_matrix
 from .modal import modes
 
+CLAMP_LINE_ROWS = 1.5  # row spacings from the edge to the default band's clamp line (measured, clamp_line.md)
 LEISSA_CLAMPED_CIRCULAR = np.array([10.2158, 21.260, 21.260, 34.877, 34.877, 39.771])
 
 
@@ -48,16 +54,20 @@ def _parameter(result, a: float, areal_density: float, material: Material) -> np
 def clamped_circular_plate(h: float, *, lumped: bool = False, rho: float = 1.0, structured: bool = False) -> dict:
     """Lowest six frequency parameters of ``problems.clamped_plate(h)`` (R = 1, t = 0.01, E = 1e7, nu = 0.3).
 
-    Returns ``lam`` (6,), ``reference`` (Leissa), ``vertices``, ``a`` (the effective radius used),
-    ``result`` (the ModalResult) and ``seconds`` (mesh, mass and modes).
+    Returns ``lam`` (6,), ``reference`` (Leissa), ``vertices``, ``a`` (the radius used: the measured clamp
+    line ``R - 1.5 s``), ``s`` (the row spacing), ``result`` (the ModalResult) and ``seconds`` (mesh, mass and
+    modes).
     """
+    from ..validation.clamp_line import row_spacing  # imported here: it imports the package, which imports this
+
     t0 = time.perf_counter()
     pb = problems.clamped_plate(h, structured=structured)
     rho_t = rho * pb.info["t"]
     result = modes(pb.shell, pb.constraints, pb.mesh.X, mass_matrix(pb.mesh, rho_t, lumped=lumped), k=6)
-    a = pb.info["R_eff"]
+    s = row_spacing(pb.mesh, structured, np.linalg.norm(pb.mesh.X[:, :2], axis=1))
+    a = pb.info["R"] - CLAMP_LINE_ROWS * s
     return dict(lam=_parameter(result, a, rho_t, pb.shell.material), reference=LEISSA_CLAMPED_CIRCULAR,
-                vertices=pb.mesh.n_vertices, a=a, R=pb.info["R"], w_band=pb.info["w_band"], result=result,
+                vertices=pb.mesh.n_vertices, a=a, s=s, R=pb.info["R"], w_band=pb.info["w_band"], result=result,
                 seconds=time.perf_counter() - t0)
 
 

@@ -7,16 +7,19 @@ Sections (each writes its table under ``OUT/dynamics/``; ``report.md`` links the
    34.877 twice, 39.771) and the simply supported square plate's against
    Navier's ``pi^2 (m^2 + n^2)``, over a mesh sequence, with the error
    plotted against the mesh and against run time.  The clamped plate's
-   radius is the effective one of chapter 2 (``R_eff = R - band_width / 2``),
-   so its error includes the band clamp's first-order offset.
+   radius is the two-row band's clamp line measured on the static clamped
+   disc (``validation.clamp_line``: 1.5 row spacings inside the edge), not a
+   value fitted to these frequencies.
 2. Pre-stress: the lowest natural frequency of the chapter-6 bistable cap
    (R = 10 mm, t = 1 mm, E = 1.05 MPa, nu = 0.49, rim pinned, density 1e-9
    t/mm^3 = 1000 kg/m^3: frequencies in Hz) in both stable states over a depth
    sweep towards the bistability limit, on one structured mesh mapped onto
-   every depth (``rescaled_cap_mesh``).  No reference; the everted state's
-   lowest frequency must fall to zero at the fold, and the fold's law
-   (lambda_1 ~ sqrt(theta - theta_c), so omega^4 linear in theta) extrapolates
-   to a theta_c compared with the bisection of ``bistability_threshold``.
+   every depth, plus two depths just above the bisection's limit
+   (``rescaled_cap_mesh``).  No reference; the fold's law
+   (lambda_1 ~ sqrt(theta - theta_c), so f_1 ~ (theta - theta_c)^(1/4)) is
+   checked near the limit with theta_c from the bisection of
+   ``bistability_threshold``, and f_1^4, linear at a fold, extrapolates to a
+   theta_c compared with that bisection.
 3. Cap eversion by a pressure pulse (``dynamics.cap_pulse``): the threshold
    amplitude of a one-period sin^2 follower-pressure pulse by bisection, the
    work of the pulse at threshold against the NEB barrier of the same mesh
@@ -66,6 +69,8 @@ LEVELS = {
 CAP = dict(R=10.0, t=1.0, E=1.05, nu=0.49, rim="pinned")
 DENSITY = 1e-9  # t / mm^3 (1000 kg / m^3): with mm, N, MPa, time is in s
 BISECT = (30.0, 34.0)  # deg, the bracket of the bistability bisection; its middle is the mesh template's depth
+FOLD_WINDOW = 1.0  # deg above theta_c where the fold's law is checked (f_1^4 is linear there: 33 -> 32.2 deg)
+FOLD_OFFSETS = (0.1, 0.02)  # deg above the bisection's bistable end: extra depths that sample the fold itself
 THETA_C_CH6 = 31.833  # deg, the ch6 quick report's bistability limit (h = 0.7, 319 vertices)
 
 PLATE_COLUMNS = [Column("vertices", "vertices"), Column("h", "h", ".4g")] + [
@@ -132,12 +137,19 @@ def plate_checks(disc: list[dict], square: list[dict]) -> list[Check]:
     return checks
 
 
+def _decreasing_tail(rows: list[dict], n: int = 3) -> bool:
+    """Whether the worst error falls on each of the last ``n`` meshes (an observed order means something)."""
+    return bool(np.all(np.diff([r["max_error"] for r in rows[-n:]]) < 0))
+
+
 def plate_figures(out: Path, disc: list[dict], square: list[dict]) -> None:
     """Worst-mode error against L / h and against run time, both plates."""
-    series = [dict(label=label, x=[1.0 / r["h"] for r in rows], y=[r["max_error"] for r in rows], fit=3)
+    series = [dict(label=label, x=[1.0 / r["h"] for r in rows], y=[r["max_error"] for r in rows],
+                   fit=3 if _decreasing_tail(rows) else None)
               for rows, label in ((disc, "clamped circular (Leissa)"), (square, "simply supported square (Navier)"))]
     convergence_plot(out / "plate_convergence.png", series, xlabel="L / h (R or a over mesh size)",
-                     ylabel="max relative error, 6 modes", title="Plate frequencies: mesh convergence")
+                     ylabel="max relative error, 6 modes", title="Plate frequencies: mesh convergence",
+                     slope_order=2.0)
     error_time_plot(out / "plate_error_vs_time.png",
                     [dict(label=s["label"], x=[r["seconds"] for r in rows], y=s["y"])
                      for s, rows in zip(series, (disc, square))], title="Plate frequencies: error vs run time")
@@ -148,16 +160,23 @@ def plate_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict
     square = plate_rows(plates.simply_supported_square_plate, level.square)
     plate_figures(out, disc, square)
     fine = disc[-1]
-    p_disc = observed_order(np.array([r["h"] for r in disc[-3:]]), np.array([r["max_error"] for r in disc[-3:]]))
+    tail = ", ".join(f"{100 * r['max_error']:.3f} %" for r in disc[-3:])
+    order = (f"observed order of the worst error over the last three meshes: p = "
+             f"{observed_order(np.array([r['h'] for r in disc[-3:]]), np.array([r['max_error'] for r in disc[-3:]])):.2f}"
+             if _decreasing_tail(disc) else
+             f"the worst error over the last three meshes ({tail}) does not fall monotonically, so no order is "
+             "claimed; likely causes: the mesh-to-mesh scatter of the gmsh band's clamp line (1.489-1.560 s "
+             "on the clamp_line discs, 0.01 s moving lambda^2 by 2 x 0.01 s / R) and of the degenerate pairs' split")
     lines = ["## 1. Plate frequencies", "",
              "![convergence](plate_convergence.png) ![error vs time](plate_error_vs_time.png)", "",
              "### Clamped circular plate (R = 1, t = 0.01, E = 1e7, nu = 0.3, rho = 1; gmsh disc)", "",
-             f"lambda^2 = omega a^2 sqrt(rho t / D) with a = R_eff = R - band_width / 2 (chapter 2's effective "
-             f"radius; band width two mean edge lengths: a = {fine['a']:.4f} on the finest mesh). "
+             f"lambda^2 = omega a^2 sqrt(rho t / D) with a = R - 1.5 s, the clamp line of the two-row band "
+             f"(s = sqrt(3)/2 x mean edge: a = {fine['a']:.4f} on the finest mesh). The 1.5 s was measured on a "
+             "static problem, the pressure-loaded clamped disc of validation.clamp_line "
+             "(benchmarks/results/clamp_line.md: 1.5065-1.518 s on gmsh discs), not fitted to these frequencies; "
+             "chapter 2's mid-band R_eff = R - band_width / 2 leaves an O(h) offset (+1.39 % at 9,384 vertices). "
              "Consistent P1 mass (operators.mass_matrix). "
-             f"Observed order of the worst error over the last three meshes: p = {p_disc:.2f} (the band clamp's "
-             "clamp line is an O(h) offset from R_eff; lambda^2 scales as a^2, so an offset of 0.5 % of R moves "
-             "every parameter by 1 %).", "",
+             f"Convergence: {order}.", "",
              write_table(disc, PLATE_COLUMNS, out / "clamped_circular_plate"), "",
              "### Simply supported square plate (a = 1, t = 0.01; boundary nodes pinned, rotations free)", "",
              write_table(square, PLATE_COLUMNS, out / "simply_supported_square_plate"), ""]
@@ -171,11 +190,11 @@ CAP_COLUMNS = [Column("theta", "theta [deg]", ".4g"), Column("vertices", "vertic
                Column("seconds", "time [s]", ".1f")]
 
 
-def cap_rows(level: Level) -> list[dict]:
-    """Lowest two frequencies (Hz) of the natural and everted caps at each depth, one mesh topology for all."""
+def cap_rows(level: Level, depths) -> list[dict]:
+    """Lowest two frequencies (Hz) of the natural and everted caps at each depth (deg), one mesh topology for all."""
     template = spherical_cap(CAP["R"], np.radians(0.5 * (BISECT[0] + BISECT[1])), level.cap_h, structured=True)
     rows = []
-    for theta in level.depths:
+    for theta in depths:
         t0 = time.perf_counter()
         mesh = rescaled_cap_mesh(template, CAP["R"], np.radians(theta))
         cap = cap_eversion(CAP["R"], np.radians(theta), CAP["t"], level.cap_h, CAP["E"], CAP["nu"], rim=CAP["rim"],
@@ -193,6 +212,18 @@ def cap_rows(level: Level) -> list[dict]:
     return rows
 
 
+def fold_law_deviation(rows: list[dict], theta_c: float, window: float = FOLD_WINDOW) -> tuple[list[dict], float]:
+    """The bistable caps within ``window`` deg above ``theta_c`` (ascending theta) and the largest
+    ``abs(f_1 / f_ref / ((theta - theta_c) / (theta_ref - theta_c))^(1/4) - 1)`` over them, ``ref`` the deepest
+    of them: the fold's law f_1 ~ (theta - theta_c)^(1/4) with theta_c from the bisection (nan if < 3 caps)."""
+    near = sorted([r for r in rows if r["bistable"] and 0.0 < r["theta"] - theta_c <= window], key=lambda r: r["theta"])
+    if len(near) < 3:
+        return near, np.nan
+    ref = near[-1]
+    law = [((r["theta"] - theta_c) / (ref["theta"] - theta_c)) ** 0.25 for r in near]
+    return near, float(max(abs(r["f_everted"] / ref["f_everted"] / w - 1.0) for r, w in zip(near, law)))
+
+
 def fold_extrapolation(rows: list[dict]) -> float:
     """theta_c (deg) where the least-squares line of f_1(everted)^4 against theta, over the three shallowest
     bistable caps, crosses zero (a fold: lambda_1 ~ sqrt(theta - theta_c), omega^2 ~ lambda_1)."""
@@ -203,24 +234,29 @@ def fold_extrapolation(rows: list[dict]) -> float:
 
 def prestress_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict]:
     t0 = time.perf_counter()
-    rows = cap_rows(level)
-    bist = sorted([r for r in rows if r["bistable"]], key=lambda r: r["theta"])
-    deep, shallow = bist[-1], bist[0]
-    theta_fold = fold_extrapolation(rows)
     bracket = bistability_threshold(CAP["R"], CAP["t"], level.cap_h, *BISECT, steps=10, rim=CAP["rim"],
                                     E=CAP["E"], nu=CAP["nu"])  # the same template mesh as cap_rows
     theta_bisect = 0.5 * (bracket.lo + bracket.hi)
+    rows = cap_rows(level, sorted(set(level.depths) | {round(bracket.hi + d, 4) for d in FOLD_OFFSETS},
+                                  reverse=True))
+    bist = sorted([r for r in rows if r["bistable"]], key=lambda r: r["theta"])
+    deep, shallow = bist[-1], bist[0]
+    theta_fold = fold_extrapolation(rows)
+    near, deviation = fold_law_deviation(rows, theta_bisect)
     seconds = time.perf_counter() - t0
     f_ev = [r["f_everted"] for r in bist]
-    approach = [r["f_everted"] for r in bist if r["theta"] <= 34.0]
     mesh = f"{deep['vertices']:,} vertices"
+    law_text = ", ".join(f"{r['f_everted']:.1f} Hz at {r['theta']:g}" for r in near)
     checks = [
         Check("cap pre-stress: everted frequency falls to zero at the fold",
-              "physics: f_1 of the everted cap decreases with every step from 34 deg towards the bistability limit "
-              "and is below half its largest value of the sweep at the shallowest bistable depth",
-              f"f_1 everted {deep['f_everted']:.1f} Hz at {deep['theta']:g} deg, max {max(f_ev):.1f} Hz, "
-              f"{shallow['f_everted']:.1f} Hz at {shallow['theta']:g} deg",
-              bool(len(approach) >= 3 and np.all(np.diff(approach) > 0) and shallow["f_everted"] < 0.5 * max(f_ev)),
+              f"physics (a fold's normal form): f_1 of the everted cap ~ (theta - theta_c)^(1/4), theta_c from the "
+              f"bisection; every bistable cap within {FOLD_WINDOW:g} deg above theta_c (depths down to "
+              f"{FOLD_OFFSETS[-1]:g} deg above the bisection's bistable end) has f_1 / f_ref within 10 % of "
+              f"((theta - theta_c) / (theta_ref - theta_c))^(1/4), ref the deepest of them, and f_1 falls with every "
+              "step towards theta_c",
+              f"{law_text} deg: largest deviation from the law {100 * deviation:.1f} % ({len(near)} caps, "
+              f"theta_c = {theta_bisect:.3f} deg)",
+              bool(len(near) >= 3 and deviation <= 0.10 and np.all(np.diff([r["f_everted"] for r in near]) > 0)),
               mesh=mesh, seconds=seconds, basis="physics"),
         Check("cap pre-stress: fold of the frequency vs bistability bisection",
               "vs second method: theta where f_1(everted)^4 (linear at a fold) extrapolates to zero, against the "
@@ -233,6 +269,10 @@ def prestress_section(out: Path, level: Level) -> tuple[list[str], list[Check], 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.plot([r["theta"] for r in rows], [r["f_natural"] for r in rows], "o-", label="natural state")
     ax.plot([r["theta"] for r in bist], f_ev, "s-", label="everted state")
+    if near:
+        law = np.linspace(theta_bisect, near[-1]["theta"], 200)
+        ax.plot(law, near[-1]["f_everted"] * ((law - theta_bisect) / (near[-1]["theta"] - theta_bisect)) ** 0.25,
+                "k:", lw=1, label="fold law (theta - theta_c)^(1/4)")
     ax.axvline(theta_bisect, color="k", ls="--", lw=1, label=f"bistability limit (bisection) {theta_bisect:.2f} deg")
     ax.set(xlabel="cap depth theta [deg]", ylabel="lowest natural frequency [Hz]",
            title=f"Bistable cap (R = 10 mm, t = 1 mm), {deep['vertices']} vertices")
