@@ -15,7 +15,15 @@ the vector-Jacobian product ``J^T dW`` (no Jacobian is formed below mode 2).
 The density is a compile-time argument: ``face_loop(density, ...)`` (or
 ``face_loop_by_mode``, faster and slower to compile) is compiled once per
 density function (numba specializes on the function's type and the loop is
-inlined into the caller).  The compiled kernel of a density
+inlined into the caller).  Compile time: the loop inlines only the per-face
+work of every mode (``geometry.face_values``, ``geometry.add_vjp``); the
+Hessian's pieces (``geometry.jacobian``, ``geometry.add_hessian``, the
+mid-edge normal Jacobians, ``_add_gauss_newton``) are separate cached
+functions called once per face, compiled once and shared by the per-mode
+copies (issue 21: the built-in kernel's cold compile went from 106 to 49 s
+of CPU at load ~18 on 2 cores, and every mode got faster).  The face loop
+itself stays inlined: compiled as a separate function of the density, it
+made numba refuse to cache the kernel ("uses dynamic globals").  The compiled kernel of a density
 is a module-level ``@njit(cache=True)`` function of ``KERNEL_ARGUMENTS`` that
 calls ``face_loop(density, n_q, ...)`` with the density as a global, so that
 numba caches it on disk (it caches no function that takes a function
@@ -46,7 +54,7 @@ KERNEL_ARGUMENTS = ("x, faces, opposite, adjacent, ref_edges, ref_metric, ainv, 
                     "params, mode, grad_out, hess_data, block_pos, row_stride, face_energy, b_out, face_grad")
 
 
-@numba.njit(inline="always")
+@numba.njit(cache=True)
 def _add_gauss_newton(H, J, d2W, M):
     """``H += J^T d2W J`` with the zero blocks of J skipped (rows of da and n live on q0-q2 only)."""
     nq = J.shape[0]
@@ -164,8 +172,9 @@ def face_loop_by_mode(density, n_q, x, faces, opposite, adjacent, ref_edges, ref
     """``face_loop`` compiled once per mode, the mode a constant in each copy.
 
     The branches on the mode then leave the face loop (the energy pass is
-    about 1.5x and the gradient pass 1.4x faster, measured at 50k faces), at
-    about four times the compile time; the built-in density uses it.
+    about 1.5x and the gradient pass 1.4x faster, measured at 50k faces); the
+    built-in density uses it.  The Hessian's geometry is not inlined
+    (module docstring), so only the cheap per-face work is copied.
     """
     if mode == 0:
         return face_loop(density, n_q, x, faces, opposite, adjacent, ref_edges, ref_metric, ainv, bstar, k_stretch,

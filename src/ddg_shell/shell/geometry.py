@@ -182,7 +182,7 @@ def _add_normal_hessian(H, slots, z, u, ell, G, Jtu, Gz, C):
                     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def new_workspace():
     """The scratch arrays of one face loop, allocated once per evaluation, as one tuple ``ws``:
 
@@ -199,6 +199,38 @@ def new_workspace():
             np.zeros(3), np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty((3, 4, 3, 3)),
             np.empty((3, 4, 3)), np.empty((3, 4, 3)), np.zeros((3, 18)), np.empty((2, 3)), np.empty((4, 3)),
             np.empty((3, 3)), np.empty((3, 3)))
+
+
+@numba.njit(cache=True)
+def _height_gradient(i, j, k, r, d0, d1, d2, Gn, m, Gm, gd, gr, gs):
+    """Mode 2 state of the height s_i (``face_values``): ``Gm[i]`` the Jacobian of the mid-edge normal m_i
+    on the blocks (q0, q1, q2, p_i), ``gd[i]``, ``gr[i]`` its contractions with ``d = q_i - q_j`` and m_i,
+    and ``gs[i]`` (18,) the gradient of s_i; ``r = |n + n_i|``."""
+    # grad(n + n_i) on the 4 blocks (q0, q1, q2, p_i): the face's G, plus the neighbour's on (k, j, p_i)
+    mi = m[i]
+    for v in range(4):
+        for cc in range(3):
+            g0 = g1 = g2 = 0.0
+            if v < 3:
+                g0, g1, g2 = Gn[0, v, 0, cc], Gn[0, v, 1, cc], Gn[0, v, 2, cc]
+            nb = 2 if v == 3 else (0 if v == k else (1 if v == j else -1))
+            if nb >= 0:
+                g0 += Gn[1 + i, nb, 0, cc]
+                g1 += Gn[1 + i, nb, 1, cc]
+                g2 += Gn[1 + i, nb, 2, cc]
+            mg = mi[0] * g0 + mi[1] * g1 + mi[2] * g2
+            Gm[i, v, 0, cc] = (g0 - mi[0] * mg) / r
+            Gm[i, v, 1, cc] = (g1 - mi[1] * mg) / r
+            Gm[i, v, 2, cc] = (g2 - mi[2] * mg) / r
+            gr[i, v, cc] = mg
+            gd[i, v, cc] = Gm[i, v, 0, cc] * d0 + Gm[i, v, 1, cc] * d1 + Gm[i, v, 2, cc] * d2
+    for v in range(4):
+        slot = v if v < 3 else 3 + i
+        for cc in range(3):
+            gs[i, 3 * slot + cc] = gd[i, v, cc]
+    for cc in range(3):
+        gs[i, 3 * i + cc] += mi[cc]
+        gs[i, 3 * j + cc] -= mi[cc]
 
 
 @numba.njit(cache=True, inline="always")
@@ -275,31 +307,7 @@ def face_values(f, x, faces, opposite, adjacent, ref_edges, nrm, nlen, mode, g, 
         w_i[i, 2] = (d2 - si * m[i, 2]) / r
         if mode == 1:
             continue
-        # grad(n + n_i) on the 4 blocks (q0, q1, q2, p_i): the face's G, plus the neighbour's on (k, j, p_i)
-        mi = m[i]
-        for v in range(4):
-            for cc in range(3):
-                g0 = g1 = g2 = 0.0
-                if v < 3:
-                    g0, g1, g2 = Gn[0, v, 0, cc], Gn[0, v, 1, cc], Gn[0, v, 2, cc]
-                nb = 2 if v == 3 else (0 if v == k else (1 if v == j else -1))
-                if nb >= 0:
-                    g0 += Gn[1 + i, nb, 0, cc]
-                    g1 += Gn[1 + i, nb, 1, cc]
-                    g2 += Gn[1 + i, nb, 2, cc]
-                mg = mi[0] * g0 + mi[1] * g1 + mi[2] * g2
-                Gm[i, v, 0, cc] = (g0 - mi[0] * mg) / r
-                Gm[i, v, 1, cc] = (g1 - mi[1] * mg) / r
-                Gm[i, v, 2, cc] = (g2 - mi[2] * mg) / r
-                gr[i, v, cc] = mg
-                gd[i, v, cc] = Gm[i, v, 0, cc] * d0 + Gm[i, v, 1, cc] * d1 + Gm[i, v, 2, cc] * d2
-        for v in range(4):
-            slot = v if v < 3 else 3 + i
-            for cc in range(3):
-                gs[i, 3 * slot + cc] = gd[i, v, cc]
-        for cc in range(3):
-            gs[i, 3 * i + cc] += mi[cc]
-            gs[i, 3 * j + cc] -= mi[cc]
+        _height_gradient(i, j, k, r, d0, d1, d2, Gn, m, Gm, gd, gr, gs)
     g[3] = 2.0 * (s[0] + s[1])
     g[4] = 2.0 * s[0]
     g[5] = 2.0 * (s[0] + s[2])
@@ -348,7 +356,7 @@ def add_vjp(lam, out, ws):
     _add_normal_gradient(out, _FACE_SLOTS, z[0], nv[0], ell[0], dv[0])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def jacobian(J, ws):
     """Fill ``J`` (n_q, 18) = dg/dx for a face evaluated by ``face_values`` with mode 2."""
     e, gs, Gn = ws[17], ws[16], ws[7]
@@ -374,7 +382,7 @@ def jacobian(J, ws):
                     J[6 + c, 3 * v + cc] = Gn[0, v, c, cc]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def add_hessian(lam, H, ws):
     """``H`` (18, 18) += ``sum_k lam_k d2 g_k / dx2`` for a face evaluated by ``face_values`` with mode 2.
 
