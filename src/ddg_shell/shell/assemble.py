@@ -17,11 +17,12 @@ The density is a compile-time argument: ``face_loop(density, ...)`` (or
 density function (numba specializes on the function's type and the loop is
 inlined into the caller).  Compile time: the loop inlines only the per-face
 work of every mode (``geometry.face_values``, ``geometry.add_vjp``); the
-Hessian's pieces (``geometry.jacobian``, ``geometry.add_hessian``, the
-mid-edge normal Jacobians, ``_add_gauss_newton``) are separate cached
-functions called once per face, compiled once and shared by the per-mode
-copies (issue 21: the built-in kernel's cold compile went from 106 to 49 s
-of CPU at load ~18 on 2 cores, and every mode got faster).  The face loop
+Hessian's pieces (``_face_hessian``: ``geometry.jacobian``,
+``geometry.add_hessian``, ``_add_gauss_newton``; the mid-edge normal
+Jacobians ``geometry._height_gradient``) are separate cached functions called
+per face, compiled once and shared by the per-mode copies (issue 21: the
+built-in kernel's cold compile went from 106 to 52 s of CPU at load ~18 on
+2 cores; the Hessian pass pays about 1.1-1.2x for the calls).  The face loop
 itself stays inlined: compiled as a separate function of the density, it
 made numba refuse to cache the kernel ("uses dynamic globals").  The compiled kernel of a density
 is a module-level ``@njit(cache=True)`` function of ``KERNEL_ARGUMENTS`` that
@@ -54,7 +55,7 @@ KERNEL_ARGUMENTS = ("x, faces, opposite, adjacent, ref_edges, ref_metric, ainv, 
                     "params, mode, grad_out, hess_data, block_pos, row_stride, face_energy, b_out, face_grad")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _add_gauss_newton(H, J, d2W, M):
     """``H += J^T d2W J`` with the zero blocks of J skipped (rows of da and n live on q0-q2 only)."""
     nq = J.shape[0]
@@ -71,6 +72,21 @@ def _add_gauss_newton(H, J, d2W, M):
             Jkt = J[k, t]
             for u in range(18):
                 H[t, u] += Jkt * M[k, u]
+
+
+@numba.njit(cache=True)
+def _face_hessian(dW, d2W, J, M, H, ws):
+    """``H`` (18, 18) = ``J^T d2W J + sum_k dW_k d2 g_k`` of a face evaluated by ``face_values`` in mode 2.
+
+    One function called once per face, compiled once for all copies of the face loop
+    (``J``, ``M`` (n_q, 18) scratch).
+    """
+    for t in range(18):
+        for u in range(18):
+            H[t, u] = 0.0
+    jacobian(J, ws)
+    _add_gauss_newton(H, J, d2W, M)
+    add_hessian(dW, H, ws)
 
 
 @numba.njit(inline="always")
@@ -143,12 +159,7 @@ def face_loop(density, n_q, x, faces, opposite, adjacent, ref_edges, ref_metric,
                     grad_out[vid[a], cc] += g_loc[3 * a + cc]
         if mode == 1:
             continue
-        for t in range(18):
-            for u in range(18):
-                H[t, u] = 0.0
-        jacobian(J, ws)
-        _add_gauss_newton(H, J, d2W, M)
-        add_hessian(dW, H, ws)
+        _face_hessian(dW, d2W, J, M, H, ws)
         # scatter into CSR data
         for a in range(6):
             if a >= 3 and not has[a - 3]:

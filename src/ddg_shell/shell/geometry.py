@@ -356,7 +356,7 @@ def add_vjp(lam, out, ws):
     _add_normal_gradient(out, _FACE_SLOTS, z[0], nv[0], ell[0], dv[0])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def jacobian(J, ws):
     """Fill ``J`` (n_q, 18) = dg/dx for a face evaluated by ``face_values`` with mode 2."""
     e, gs, Gn = ws[17], ws[16], ws[7]
@@ -382,7 +382,7 @@ def jacobian(J, ws):
                     J[6 + c, 3 * v + cc] = Gn[0, v, c, cc]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def add_hessian(lam, H, ws):
     """``H`` (18, 18) += ``sum_k lam_k d2 g_k / dx2`` for a face evaluated by ``face_values`` with mode 2.
 
