@@ -18,6 +18,15 @@ from ..post.plots import pyplot, write_figure
 DENSITY_LABEL = "density rho (0 void, 1 solid)"
 
 
+def _label_equal_axes(ax, xlabel: str, ylabel: str, title: str) -> None:
+    """Equal aspect, axis labels (with units) and a title in the small fonts of the Fig. 5.1 panels."""
+    ax.set_aspect("equal")
+    ax.set_xlabel(xlabel, fontsize=7)
+    ax.set_ylabel(ylabel, fontsize=7)
+    ax.set_title(title, fontsize=8)
+    ax.tick_params(labelsize=6)
+
+
 def density_top(ax, mesh, rho: np.ndarray, title: str = "", lines: dict | None = None):
     """Draw the per-face density ``rho`` (F,) over ``mesh.chart`` (N, 2) [mm]; returns the mappable.
 
@@ -30,11 +39,7 @@ def density_top(ax, mesh, rho: np.ndarray, title: str = "", lines: dict | None =
             ax.axhline(s, color="tab:red", lw=0.6, ls=":", label=label if k == 0 else None)
     if lines:
         ax.legend(fontsize=6, loc="upper right")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x along the tape [mm]", fontsize=7)
-    ax.set_ylabel("s across [mm]", fontsize=7)
-    ax.set_title(title, fontsize=8)
-    ax.tick_params(labelsize=6)
+    _label_equal_axes(ax, "x along the tape [mm]", "s across [mm]", title)
     return art
 
 
@@ -48,11 +53,7 @@ def folded_side(ax, x: np.ndarray, faces: np.ndarray, rho: np.ndarray, title: st
                          edgecolors="face", linewidths=0.1)
     ax.add_collection(art)
     ax.autoscale()
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [mm]", fontsize=7)
-    ax.set_ylabel("z [mm]", fontsize=7)
-    ax.set_title(title, fontsize=8)
-    ax.tick_params(labelsize=6)
+    _label_equal_axes(ax, "x [mm]", "z [mm]", title)
     return art
 
 
