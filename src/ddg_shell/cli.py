@@ -49,10 +49,13 @@ class _Parser(argparse.ArgumentParser):
 class Suite:
     """A validation suite: its module in ``ddg_shell.validation`` and rough run times (s) per level on 2 cores.
 
-    Quick times measured on this machine on 2026-12-17 at load 2-4 (reports/quick/index.md); full times from the
-    chapters' reports (ch4 and ch5 full runs were split over background processes).  ch3's full
-    level has not been run end to end: its first sweep (flat disc, I = 0 -> 1, 12.7k vertices) alone
-    took over 30 minutes on a shared core, so its figure is a lower estimate.
+    Quick times measured on this machine on 2026-12-17 at load 2-4 (reports/quick/index.md; ch3's on 2026-12-21 at
+    load 6-20); full times from the chapters' reports (ch4 and ch5 full runs were split over background
+    processes).  ch3's full level has not been run end to end (on 2026-12-21 at load 15-20 its first sweep did
+    reach I = 0.015 in 43 minutes at nice 10 beside the quick run); 10800 s is a projection for an idle
+    machine: about 260 Newton solves and 180 eigen-solves at 12.7k vertices (the quick level's counts), 17 s
+    per 4-iteration solve and 8 s per eigen-solve measured at load 0.2 (about 8000 s with the sweeps' mean of
+    some 6 iterations), plus about 3000 s for the 2.5k-vertex scenes.
     """
 
     module: str
@@ -63,7 +66,7 @@ class Suite:
 
 SUITES = {
     "ch2": Suite("ch2_verification", 60, 3600),
-    "ch3": Suite("ch3_photoactive", 1110, 14400),
+    "ch3": Suite("ch3_photoactive", 4752, 10800),
     "ch4": Suite("ch4_tape_spring", 90, 7200),
     "ch5": Suite("ch5_topopt", 230, 7200, dask=True),
     "ch6": Suite("ch6_neb", 140, 3600),
