@@ -30,3 +30,19 @@ def test_a_gated_failure_fails_the_suite_and_round_trips_through_json(tmp_path):
 def test_an_unknown_basis_is_refused():
     with pytest.raises(ValueError, match="basis 'guess'"):
         Check("c", "x", "y", True, basis="guess")
+
+
+def test_every_check_of_every_validation_suite_names_its_basis():
+    """Static: each ``Check(...)`` call in ``ddg_shell.validation`` passes ``basis=`` (the index's basis column)."""
+    import ast
+
+    import ddg_shell.validation as validation
+
+    missing = []
+    for path in sorted(Path(validation.__file__).parent.glob("*.py")):
+        tree = ast.parse(path.read_bytes())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "Check" \
+                    and not any(k.arg in ("basis", None) for k in node.keywords):
+                missing.append(f"{path.name}:{node.lineno}")
+    assert not missing, missing

@@ -238,7 +238,7 @@ def analytic_section(out, scene, res, targets, timer):
             "", "![cross sections](analytic_cross_sections.png)", ""]
     check = Check("analytic cylinder energy, I = 0.5", f"within {100 * ANALYTIC_TOL:.0f} % of the simulation",
                   f"{100 * rel:.1f} % (spec {100 * spec['energy_error_vs_simulation']:.1f} %)",
-                  bool(rel < ANALYTIC_TOL))
+                  bool(rel < ANALYTIC_TOL), basis="closed form")
     timer.add("analytic cylinder", t0)
     return text, [check], dict(rel=rel, rms=rms)
 
@@ -290,19 +290,20 @@ def table_section(out, lv, targets, flat_res, timer):
                         bool(abs(cap_dev) < CAP_REF_TOL),
                         f"independent reference: plate_reference, free shallow cap k0 = 1/{scenes.CURVATURE_RADIUS}, "
                         f"degree {REF_DEGREE}", reference=cap_ref, value=float(ic["cap"][0]),
-                        mesh=f"{results['cap'][0].states[0].x.shape[0]:,} vertices"))
+                        mesh=f"{results['cap'][0].states[0].x.shape[0]:,} vertices", basis="second method"))
     checks.append(Check("I_c rises with psi", "non-decreasing in psi, flat and cap",
                         f"flat {np.round(ic['flat'], 4).tolist()}, cap {np.round(ic['cap'], 4).tolist()}",
-                        bool(np.all(np.diff(ic["flat"]) >= 0) and np.all(np.diff(ic["cap"]) >= 0))))
+                        bool(np.all(np.diff(ic["flat"]) >= 0) and np.all(np.diff(ic["cap"]) >= 0)), basis="physics"))
     checks.append(Check("cap stiffer than flat", "I_c(cap) > I_c(flat) at every psi",
-                        f"ratios {np.round(ic['cap'] / ic['flat'], 2).tolist()}", bool(np.all(ic["cap"] > ic["flat"]))))
+                        f"ratios {np.round(ic['cap'] / ic['flat'], 2).tolist()}", bool(np.all(ic["cap"] > ic["flat"])),
+                        basis="physics"))
     small = [i for i, p in enumerate(psis) if p <= 30]
     spread = float(np.ptp(ic["flat"][small] * np.cos(np.radians(np.array(psis)[small]))) / ic["flat"][0])
     checks.append(Check("I_c cos psi nearly constant (flat, psi <= 30)", "spread < 5 % of I_c(0)",
-                        f"{100 * spread:.1f} %", bool(spread < 0.05)))
+                        f"{100 * spread:.1f} %", bool(spread < 0.05), basis="physics"))
     res_max = float(np.nanmax([r["flat_res"] for r in rows] + [r["cap_res"] for r in rows]))
     checks.append(Check("critical-intensity resolution", f"bracket <= {RESOLUTION}", f"largest {res_max:.5f}",
-                        bool(res_max <= RESOLUTION)))
+                        bool(res_max <= RESOLUTION), basis="robustness"))
     text = ["## 3. Table 3.1: critical intensity vs illumination angle",
             f"Flat disc and spherical cap (radius of curvature 10.025, geodesic radius 1, concave side toward "
             f"the light: see `scenes.cap_mesh`), {results['flat'][0].states[0].x.shape[0]} vertices, "
@@ -358,7 +359,7 @@ def nu_section(out, lv, timer, table_results, spec):
                     f"(nu = {worst['nu']:g})", bool(abs(worst["dev"]) < REF_TOL),
                     f"independent reference: plate_reference, FvK polynomial Ritz (degree {REF_DEGREE}), no mesh",
                     reference=worst["ref"], value=worst["ic"],
-                    mesh=f"{table_results['flat'][0].states[0].x.shape[0]:,} vertices")]
+                    mesh=f"{table_results['flat'][0].states[0].x.shape[0]:,} vertices", basis="second method")]
     c_spec = spec["flat"][0] / t
     c_max = ritz_reference(0.0, t) / t
     cap0 = table_results["cap"][0].bifurcation
@@ -538,9 +539,11 @@ def sunflower_section(out, lv, targets, clamped, timer):
     plot_sunflower(out / "sunflower.png", rows)
     rotation = [r.get("hinge", np.nan) for r in rows]
     checks = [Check("sunflower rotation vs hinge stiffness", "hinge rotation grows as k~ falls (clamped -> pinned)",
-                    ", ".join(f"{v:.2f}" for v in rotation), bool(is_monotone(rotation, increasing=True))),
+                    ", ".join(f"{v:.2f}" for v in rotation), bool(is_monotone(rotation, increasing=True)),
+                    basis="physics"),
               Check("pinned sunflower bending", "E_bend(pinned) < 1 % of E_bend(clamped)",
-                    f"{100 * rows[-1].get('bend_ratio', np.nan):.2e} %", bool(rows[-1].get("bend_ratio", 1.0) < 0.01))]
+                    f"{100 * rows[-1].get('bend_ratio', np.nan):.2e} %", bool(rows[-1].get("bend_ratio", 1.0) < 0.01),
+                    basis="physics")]
     text = ["## 6. The artificial sunflower: spring hinge (spec eq. 3.7, Fig. 3.6)",
             f"psi = {psi}, theta = 0, I = {I}.  The centre vertex is fixed and its four nearest neighbours are tied by "
             "zero-length springs (constant k~ rescaled to the mesh so that the hinge's torsional stiffness matches "
@@ -592,7 +595,7 @@ def patterned_section(out, lv, targets, iso_state, timer):
                                  Column("vtu", "VTU")], out / "rectangle")
     plot_shapes(out / "patterned_shapes.png", None, shapes)
     checks = [Check("director sets the bending direction (rectangle)", "curls along the director: |bend - d| < 20 deg",
-                    ", ".join(f"{g:.0f}" for g in gaps), bool(max(gaps) < 20.0))]
+                    ", ".join(f"{g:.0f}" for g in gaps), bool(max(gaps) < 20.0), basis="physics")]
     text = ["## 7. Patterned directors (spec Figs. 3.7, 3.8)",
             "kappa0 = d d - 1/2 d_perp d_perp (eq. 3.8): along the director the lit face contracts, so the film "
             "curls *along* d (curvature +I), with -I/2 across; its fold axis is perpendicular to d (the spec's "
@@ -708,7 +711,7 @@ def coupling_section(out, scene, res, timer):
     check = Check("state independent of the solver tolerance",
                   "default vs tight: max |dx| < 1e-6 film radii; staggered tol 1e-4 vs 1e-8: |dk| < 1e-4",
                   f"{tight:.1e} film radii; staggered {stag_dk:.1e} (loose Newton: {rows[0]['dx']:.1e})",
-                  bool(tight < 1e-6 and stag_dk < 1e-4))
+                  bool(tight < 1e-6 and stag_dk < 1e-4), basis="robustness")
     text = ["## 10. Coupling scheme and tolerance",
             f"Flat disc, psi = 0, I = {I}, solved from the previous continuation state.  The default scheme minimizes "
             "the coupled energy Pi(x) = E(x; b*(x)) with its exact Hessian (see `active.model`); the staggered "
@@ -734,7 +737,7 @@ def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     sections += text
     post = flat.at(1.0)
     checks.append(Check("post-bifurcation shape of the flat disc", "cylindrical at I = 1 (aspect < 0.3)",
-                        f"aspect {post.shape.aspect:.3f}", bool(post.shape.aspect < 0.3)))
+                        f"aspect {post.shape.aspect:.3f}", bool(post.shape.aspect < 0.3), basis="physics"))
     text, chk, _ = analytic_section(out, scene, flat, targets, timer)
     sections += text
     checks += chk

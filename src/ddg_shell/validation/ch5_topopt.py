@@ -376,7 +376,8 @@ def table_5_1(rows_by_key: dict, cells: list[CellSpec], h: float = TABLE_H) -> t
                                 f"C within {TABLE_TOL_C:.0%}, ‖M‖ within {TABLE_TOL_M:.0%}",
                                 f"C {r['C']:.3f} ({e_c:+.1%}), ‖M‖ {r['M']:.1f} ({e_m:+.1%})",
                                 bool(abs(e_c) <= TABLE_TOL_C and abs(e_m) <= TABLE_TOL_M),
-                                reference=c_ref, value=r["C"], mesh=f"{r['vertices']} vertices", seconds=r["time"]))
+                                reference=c_ref, value=r["C"], mesh=f"{r['vertices']} vertices", seconds=r["time"],
+                                basis="published"))
         lines.append(f"| {vf:.2f} | " + " | ".join(cells_txt) + " |")
     return "\n".join(lines), checks
 
@@ -484,27 +485,27 @@ def headline_checks(unc: dict | None, con: dict | None, ref: dict, tol_c: float 
     """
     checks = []
     if unc is None or unc.get("status") != "ok":
-        checks.append(Check("headline unconstrained (V_f 0.90, d 1.00)", "ran", "not run", None))
+        checks.append(Check("headline unconstrained (V_f 0.90, d 1.00)", "ran", "not run", None, basis="published"))
         return checks
     mesh = f"{unc['vertices']} vertices"
     c_ref, m_ref = ref["unconstrained"]["C_mJ"], ref["unconstrained"]["M_Nmm"]
     checks.append(Check("headline unconstrained C", f"within {tol_c:.0%} of {c_ref} mJ", f"{unc['C']:.4f} mJ "
                         f"({relative_error(unc['C'], c_ref):+.1%})", bool(abs(relative_error(unc["C"], c_ref)) <= tol_c),
-                        reference=c_ref, value=unc["C"], mesh=mesh, seconds=unc["time"]))
+                        reference=c_ref, value=unc["C"], mesh=mesh, seconds=unc["time"], basis="published"))
     checks.append(Check("headline unconstrained ‖M‖", f"within {tol_m:.0%} of {m_ref} N mm", f"{unc['M']:.2f} N mm "
                         f"({relative_error(unc['M'], m_ref):+.1%})", bool(abs(relative_error(unc["M"], m_ref)) <= tol_m),
-                        reference=m_ref, value=unc["M"], mesh=mesh, seconds=unc["time"]))
+                        reference=m_ref, value=unc["M"], mesh=mesh, seconds=unc["time"], basis="published"))
     if not constrained:
         return checks
     if con is None:
-        checks.append(Check("headline ‖M‖ <= 3 N mm", "ran", "not run", None))
+        checks.append(Check("headline ‖M‖ <= 3 N mm", "ran", "not run", None, basis="published"))
         return checks
     bound = ref["M_le_3"]["M_Nmm"]
     ok = con.get("status") == "ok"
     mesh = f"h = {con_h:g} mm, {con.get('vertices')} vertices"
     checks.append(Check(f"headline constrained meets ‖M‖ <= 3 N mm (h = {con_h:g})", f"‖M‖ <= {bound:g} (1e-3 slack)",
                         "infeasible" if not ok else f"{con['M']:.3f} N mm", bool(ok), mesh=mesh,
-                        seconds=con.get("time")))
+                        seconds=con.get("time"), basis="robustness"))
     base = unc_same_mesh or unc
     if ok:
         pen = relative_error(con["C"], base["C"])
@@ -513,7 +514,7 @@ def headline_checks(unc: dict | None, con: dict | None, ref: dict, tol_c: float 
                             f"(spec {relative_error(ref['M_le_3']['C_mJ'], c_ref):.0%})",
                             f"{pen:+.1%} (C {con['C']:.4f} mJ; spec {ref['M_le_3']['C_mJ']})",
                             bool(PENALTY_RANGE[0] <= pen <= PENALTY_RANGE[1]), reference=ref["M_le_3"]["C_mJ"],
-                            value=con["C"], mesh=mesh, seconds=con["time"]))
+                            value=con["C"], mesh=mesh, seconds=con["time"], basis="published"))
     return checks
 
 
@@ -540,7 +541,7 @@ def filter_section(out: Path, by_key: dict, cells: list[CellSpec], views: dict, 
     results = [by_key.get(c.key) for c in pair]
     if any(r is None or r.get("status") != "ok" for r in results):
         return [], [Check("Helmholtz-filter headline", "ran", "not run" if results[1] is None else
-                          results[1].get("status"), None if results[1] is None else False)]
+                          results[1].get("status"), None if results[1] is None else False, basis="second method")]
     ref = thesis_targets("ch5_topology_optimization")["headline"]["unconstrained"]
     rows = [dict(filter=c.filter, length=f"cone radius {c.radius:g}" if c.filter == "cone" else
                  f"r = {c.radius:g} / (2√3) = {c.radius / (2 * math.sqrt(3)):.3f}", C=r["C"],
@@ -601,7 +602,7 @@ def run(level: str = "quick", out_dir: Path = Path("reports"), cells: str | None
     checks = write_report(out, level, chosen, results, elapsed)
     if level == "quick":
         checks.append(Check("quick level run time", f"< {QUICK_BUDGET_S:.0f} s", f"{elapsed:.0f} s",
-                            bool(elapsed < QUICK_BUDGET_S)))
+                            bool(elapsed < QUICK_BUDGET_S), basis="budget"))
         write_report(out, level, chosen, results, elapsed, checks)
     result = SuiteResult("ch5", checks, elapsed, out / "report.md")
     for c in checks:
@@ -647,9 +648,9 @@ def write_report(out: Path, level: str, cells: list[CellSpec], results: list[dic
             checks.append(Check("quick: optimized C below the uniform start", "C < C(uniform V_f)",
                                 f"{unc['C']:.4f} < {v.records[0]['C']:.4f} mJ",
                                 bool(unc["C"] < v.records[0]["C"]), mesh=f"{unc['vertices']} vertices",
-                                seconds=unc["time"]))
+                                seconds=unc["time"], basis="physics"))
             checks.append(Check("quick: volume constraint met", "V <= V_f (1e-3)", f"{unc['volume']:.5f}",
-                                bool(unc["volume"] <= first.Vf * (1 + 1e-3))))
+                                bool(unc["volume"] <= first.Vf * (1 + 1e-3)), basis="robustness"))
     sections = []
     head_views = [views[c.key] for c in (first, con_spec) if c is not None and c.key in views]
     if head_views:

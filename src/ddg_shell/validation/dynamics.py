@@ -107,7 +107,8 @@ def plate_checks(disc: list[dict], square: list[dict]) -> list[Check]:
         best = _finest_within(rows)
         if best is None:
             checks.append(Check(f"{name}: first six frequencies", f"vs {ref}: all within 1 % at <= 10k vertices",
-                                "no mesh at or below 10k vertices in this level", None))
+                                "no mesh at or below 10k vertices in this level", None,
+                                basis="published" if "circular" in name else "closed form"))
             continue
         worst = int(np.argmax(np.abs(best["errors"])))
         checks.append(Check(
