@@ -906,9 +906,12 @@ def plot_eigen(path, curves):
         I = res.intensities
         ax.plot(I, res.series("lambda_min"), ".-", color=color, ms=3, label=name)
         if res.bifurcation:
-            ax.axvline(res.bifurcation.intensity, color=color, lw=0.8, ls=":")
+            ax.axvline(res.bifurcation.intensity, color=color, lw=0.8, ls=":",
+                       label=f"{name}: critical intensity I_c")
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set(xlabel="I", ylabel="lowest eigenvalue of the reduced Hessian", xscale="log", xlim=(2e-3, 1.0))
+    ax.set(xlabel="light intensity I (dimensionless)",
+           ylabel="lowest eigenvalue of the reduced Hessian [E r]",  # energy E r^3 per (film radius r)^2
+           xscale="log", xlim=(2e-3, 1.0))
     save_figure(fig, ax, path, dpi=120)
 
 
