@@ -910,7 +910,7 @@ def plot_eigen(path, curves):
                        label=f"{name}: critical intensity I_c")
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set(xlabel="light intensity I (dimensionless)",
-           ylabel="lowest eigenvalue of the reduced Hessian [E r]",  # energy E r^3 per (film radius r)^2
+           ylabel="lowest eigenvalue, reduced Hessian [E r]",  # energy E r^3 per (film radius r)^2
            xscale="log", xlim=(2e-3, 1.0))
     save_figure(fig, ax, path, dpi=120)
 
