@@ -106,6 +106,7 @@ from ddg_shell.post import (Check, Column, SuiteResult, checks_table, markdown_t
 from ddg_shell.references.targets import thesis_targets
 from ddg_shell.topopt.design import DesignField
 from ddg_shell.topopt.mma import MMASettings
+from ddg_shell.topopt.plots import density_top, headline_plot
 from ddg_shell.topopt.sweep import CellSpec, mesh_key, run_sweep
 from ddg_shell.topopt.tape import TapeBoom, TapeGeometry
 
@@ -228,45 +229,23 @@ def lane_reading(view: CellView, bins: int = 24) -> dict:
 
 
 # ----------------------------------------------------------------------------- plots
+def _neutral_axis_lines(view: CellView) -> dict:
+    """The neutral-axis crossings y = +-w / (2 sqrt 3) as arc lengths s [mm], for ``topopt.plots.density_top``."""
+    w, R = view.boom.geometry.chord, view.boom.geometry.R
+    s = R * math.asin(w / (2 * math.sqrt(3)) / R)
+    return {"neutral axis of the section": [-s, s]}
+
+
 def _draw_top(ax, view: CellView, title: str):
-    mesh = view.boom.mesh
-    ax.tripcolor(mesh.chart[:, 0], mesh.chart[:, 1], mesh.faces, facecolors=view.rho, cmap="gray_r", vmin=0, vmax=1)
-    w = view.boom.geometry.chord
-    R = view.boom.geometry.R
-    for sgn in (-1, 1):  # neutral-axis crossing y = +-w/(2 sqrt 3), as arc length
-        ax.axhline(sgn * R * math.asin(w / (2 * math.sqrt(3)) / R), color="tab:red", lw=0.5, ls=":")
-    ax.set_aspect("equal")
-    ax.set_title(title, fontsize=8)
-    ax.tick_params(labelsize=6)
-
-
-def _draw_folded(ax, view: CellView, title: str):
-    """Side view (x-z) of the folded state, faces painted far-to-near in y, shaded by density."""
-    from matplotlib.collections import PolyCollection
-
-    x, faces = view.data["x_folded"], view.boom.mesh.faces
-    order = np.argsort(x[faces].mean(axis=1)[:, 1])
-    polys = x[faces[order]][:, :, [0, 2]]
-    col = PolyCollection(polys, array=view.rho[order], cmap="gray_r", clim=(0, 1), edgecolors="face", linewidths=0.1)
-    ax.add_collection(col)
-    ax.autoscale()
-    ax.set_aspect("equal")
-    ax.set_title(title, fontsize=8)
-    ax.tick_params(labelsize=6)
+    return density_top(ax, view.boom.mesh, view.rho, title, _neutral_axis_lines(view))
 
 
 def plot_headline(path: Path, views: list[CellView]):
-    """Fig. 5.1: top views (density) and folded shapes of the headline pair."""
-    plt = pyplot()
-    fig = plt.figure(figsize=(12, 7))
-    for i, v in enumerate(views):
-        ax = fig.add_axes([0.05, 0.84 - 0.17 * i, 0.9, 0.12])
-        _draw_top(ax, v, f"({'ab'[i]}) {label(v.spec)}, h = {v.spec.h:g} mm: C = {v.result['C']:.4f} mJ, "
-                         f"‖M‖ = {v.result['M']:.2f} N mm")
-    for i, v in enumerate(views):
-        ax = fig.add_axes([0.08 + 0.47 * i, 0.04, 0.4, 0.56])
-        _draw_folded(ax, v, f"folded (side view x-z), {label(v.spec)}")
-    write_figure(fig, path, dpi=130)
+    """Fig. 5.1: top views (density) and folded shapes of the headline pair, one density colour bar."""
+    headline_plot(path, [dict(mesh=v.boom.mesh, rho=v.rho, x_folded=v.data["x_folded"], lines=_neutral_axis_lines(v),
+                              title=f"({'ab'[i]}) {label(v.spec)}, h = {v.spec.h:g} mm: C = {v.result['C']:.4f} mJ, "
+                                    f"‖M‖ = {v.result['M']:.2f} N mm",
+                              folded_title=f"folded (side view x-z), {label(v.spec)}") for i, v in enumerate(views)])
 
 
 def plot_history(path: Path, views: list[CellView]):
