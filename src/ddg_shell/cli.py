@@ -49,8 +49,8 @@ class _Parser(argparse.ArgumentParser):
 class Suite:
     """A validation suite: its module in ``ddg_shell.validation`` and rough run times (s) per level on 2 cores.
 
-    Quick times: the last measurement at light load where there is one (ch2, ch3, ch4, ch6, stability on
-    2026-12-17 at load 2-4; ch5 on 2026-12-21 at load 3; ch3 took 4752 s on 2026-12-21 at load 6-20), else
+    Quick times: the last measurement at light load where there is one (ch2, ch4, ch6, stability on
+    2026-12-17 at load 2-4; ch3 834 s and ch5 219-258 s on 2026-12-21 at load 1-3), else
     the only one (dynamics, symmetry, loads: 2026-12-21 at load 17-19); full times from the chapters' reports (ch4 and ch5 full runs were split over background
     processes).  ch3's full level has not been run end to end (on 2026-12-21 at load 15-20 its first sweep did
     reach I = 0.015 in 43 minutes at nice 10 beside the quick run); 10800 s is a projection for an idle
@@ -67,7 +67,7 @@ class Suite:
 
 SUITES = {
     "ch2": Suite("ch2_verification", 60, 3600),
-    "ch3": Suite("ch3_photoactive", 1110, 10800),
+    "ch3": Suite("ch3_photoactive", 840, 10800),
     "ch4": Suite("ch4_tape_spring", 90, 7200),
     "ch5": Suite("ch5_topopt", 230, 7200, dask=True),
     "ch6": Suite("ch6_neb", 140, 3600),
