@@ -61,3 +61,13 @@ def test_exponent_section_fits_the_stored_sweeps_and_gates_only_the_calibrated_c
     share = next(c for c in calibrated if "Table 5.2" in c.name)  # the headline is Table 5.2's (3, 0.90, 1.00)
     assert share.passed and share.measured == "1 of 1 (100%)"  # C 0.3967 vs the spec's 0.423: -6.2 %
     assert len(by_name) == 6
+
+
+def test_an_unknown_cell_key_is_a_one_line_error_not_a_system_exit():
+    import pytest
+
+    from ddg_shell.errors import SettingError
+
+    ch5 = importlib.import_module("ddg_shell.validation.ch5_topopt")
+    with pytest.raises(SettingError, match="unknown cells"):
+        ch5.select(ch5.level_cells("quick"), "nosuch")

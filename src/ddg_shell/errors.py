@@ -17,6 +17,10 @@ class ConstraintError(DDGShellError, ValueError):
     """A boundary condition refers to missing nodes or conflicts with another."""
 
 
+class SettingError(DDGShellError, ValueError):
+    """An option or environment setting names something that does not exist (e.g. an unknown ch5 cell key)."""
+
+
 class MechanismWarning(UserWarning):
     """The constraints leave rigid-body modes free and the load does work on them (no equilibrium holds them)."""
 

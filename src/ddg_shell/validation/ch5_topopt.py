@@ -101,6 +101,7 @@ from pathlib import Path
 import numpy as np
 
 from ddg_shell.checkpoint import atomic_write_text, load_checkpoint, load_npz
+from ddg_shell.errors import SettingError
 from ddg_shell.post import (Check, Column, SuiteResult, checks_table, markdown_table, pyplot, relative_error,
                             write_figure, write_state)
 from ddg_shell.references.targets import thesis_targets
@@ -160,7 +161,7 @@ def select(cells: list[CellSpec], keys: str | None) -> list[CellSpec]:
     known = {c.key: c for c in cells}
     missing = [k for k in wanted if k not in known]
     if missing:
-        raise SystemExit(f"unknown cells {missing}; known: {', '.join(known)}")
+        raise SettingError(f"unknown cells {missing}; known: {', '.join(known)}")
     return [known[k] for k in dict.fromkeys(wanted)]
 
 
