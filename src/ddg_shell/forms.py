@@ -15,7 +15,7 @@ import scipy.sparse as sp
 
 from .constraints import node_indices, node_vectors, vector3
 from .errors import MaterialError
-from .materials import Material
+from .materials import Material, finite_number
 from .mesh.shell_mesh import ShellMesh
 from .shell.densities import Density, neo_hookean
 from .sparsity import HessianPattern
@@ -351,13 +351,7 @@ class ShellEnergy(Form):
 
 def load_scale(value, what: str = "load scale") -> float:
     """``value`` as a finite float (a load's ``scale`` or magnitude); ``ValueError`` naming ``what`` otherwise."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a real number; got {value!r}") from None
-    if not np.isfinite(number):
-        raise ValueError(f"{what} must be finite; got {number}")
-    return number
+    return finite_number(value, what)
 
 
 def _sym(m3):

@@ -29,6 +29,17 @@ import numpy as np
 from .errors import MaterialError
 
 
+def finite_number(value, what: str, error: type[Exception] = ValueError) -> float:
+    """``value`` as a finite float; ``error`` naming ``what`` otherwise (a material constant, a load's scale)."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{what} must be a real number; got {value!r}") from None
+    if not np.isfinite(number):
+        raise error(f"{what} must be finite; got {number}")
+    return number
+
+
 @dataclass(frozen=True)
 class Material:
     """Isotropic shell material.
@@ -49,13 +60,7 @@ class Material:
 
     def __post_init__(self):
         for name in ("E", "nu", "thickness"):
-            value = getattr(self, name)
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise MaterialError(f"{name} must be a real number; got {value!r}") from None
-            if not np.isfinite(number):
-                raise MaterialError(f"{name} must be finite; got {value}")
+            number = finite_number(getattr(self, name), name, MaterialError)
             object.__setattr__(self, name, number)  # frozen dataclass: store the checked float
         if self.E <= 0:
             raise MaterialError(f"Young's modulus E must be positive; got {self.E}")
