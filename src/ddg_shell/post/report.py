@@ -122,6 +122,13 @@ class SuiteResult:
         return cls(data["name"], checks, data["seconds"], Path(data["report"])), data["level"]
 
 
+def level_settings(levels: dict, level: str):
+    """``levels[level]``: a suite's settings for ``level``; ``ValueError`` naming the known levels otherwise."""
+    if level not in levels:
+        raise ValueError(f"unknown level {level!r}; use one of {', '.join(levels)}")
+    return levels[level]
+
+
 def run_sections(name: str, title: str, level: str, out: Path, sections) -> SuiteResult:
     """Run a validation suite's sections and write its report: the common tail of a suite's ``run``.
 

@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ddg_shell.post.report import level_settings
 import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.references.targets import thesis_targets_path
@@ -548,10 +549,8 @@ def section(title: str, intro: str, tables: list, images: list, checks: list, he
 # ----------------------------------------------------------------------------- driver
 def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     """Run the chapter-2 verification at ``level`` and write ``out_dir/ch2``; truthy when all checks pass."""
-    if level not in LEVELS:
-        raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
+    lv = level_settings(LEVELS, level)
     t_start = time.perf_counter()
-    lv = LEVELS[level]
     out = Path(out_dir) / "ch2"
     out.mkdir(parents=True, exist_ok=True)
     targets = load_targets()

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ddg_shell.post.report import level_settings
 import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text, resume_env
 from ddg_shell.references import calibration
@@ -724,10 +725,8 @@ def coupling_section(out, scene, res, timer):
 # ----------------------------------------------------------------------------- driver
 def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     """Run the chapter-3 validation at ``level`` and write ``out_dir/ch3``; truthy when all checks pass."""
-    if level not in LEVELS:
-        raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
+    lv = level_settings(LEVELS, level)
     t_start = time.perf_counter()
-    lv = LEVELS[level]
     out = Path(out_dir) / "ch3"
     out.mkdir(parents=True, exist_ok=True)
     targets = load_targets()

@@ -90,8 +90,8 @@ from ddg_shell.checkpoint import (atomic_write_text, fingerprint, remove_checkpo
                                  save_checkpoint)
 from ddg_shell.references.targets import thesis_targets_path
 from ddg_shell.post import pyplot, save_figure, write_figure, write_state
-from ddg_shell.post.report import (Check, Column, SuiteResult, checks_table, markdown_table, relative_error,
-                                   write_table)
+from ddg_shell.post.report import (Check, Column, SuiteResult, checks_table, level_settings, markdown_table,
+                                   relative_error, write_table)
 from ddg_shell.references import tape_spring as wuest
 from ddg_shell.solvers.linear import LinearSolver, get_linear_solver, pardiso_available
 
@@ -1359,9 +1359,7 @@ def table_4_1(summary, refs, ch4) -> str:
 
 def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     """Run the chapter-4 validation at ``level`` and write ``out_dir/ch4``; truthy when all checks pass."""
-    if level not in LEVELS:
-        raise ValueError(f"level must be one of {sorted(LEVELS)}; got {level!r}")
-    lv = LEVELS[level]
+    lv = level_settings(LEVELS, level)
     t_start = time.perf_counter()
     out = Path(out_dir) / "ch4"
     out.mkdir(parents=True, exist_ok=True)

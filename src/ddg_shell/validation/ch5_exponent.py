@@ -46,7 +46,7 @@ import numpy as np
 from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.post import Check, checks_table, relative_error
 from ddg_shell.references.targets import thesis_targets
-from ddg_shell.topopt.calibrate import calibrate_exponent, round_exponent
+from ddg_shell.topopt.calibrate import calibrate_exponent
 from ddg_shell.topopt.sweep import constrained_status, mesh_key, run_sweep
 
 from . import ch5_topopt as ch5
@@ -321,7 +321,7 @@ def section(out: Path) -> tuple[list[str], list[Check]]:
     try:
         fit = calibrate(out, run=False)
     except NotFinished as err:
-        return [f"## Interpolation exponent: calibrate-then-predict (issue 17)", "", f"Not finished: {err}.", ""], [
+        return ["## Interpolation exponent: calibrate-then-predict (issue 17)", "", f"Not finished: {err}.", ""], [
             Check("ch5 exponent: one p fits all 16 Table 5.1 cells", "calibration finished", "not run", None,
                   basis="calibrated-then-predicted")]
     runs = fit.runs

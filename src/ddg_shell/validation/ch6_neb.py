@@ -53,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ddg_shell.post.report import level_settings
 import ddg_shell as ds
 from ddg_shell.checkpoint import atomic_write_text
 from ddg_shell.references.targets import thesis_targets_path
@@ -870,10 +871,8 @@ def run(level: str, out_dir: Path) -> SuiteResult:
 
     The result is truthy when every acceptance check passes.
     """
-    if level not in LEVELS:
-        raise ValueError(f"unknown level {level!r}; use one of {', '.join(LEVELS)}")
+    lv = level_settings(LEVELS, level)
     t_start = time.perf_counter()
-    lv = LEVELS[level]
     targets = load_targets()
     out = Path(out_dir) / "ch6"
     out.mkdir(parents=True, exist_ok=True)

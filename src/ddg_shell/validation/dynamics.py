@@ -41,7 +41,7 @@ from ddg_shell.operators import mass_matrix
 from ddg_shell.paths.cap_eversion import bistability_threshold, cap_eversion, rescaled_cap_mesh
 from ddg_shell.post import (Check, Column, SuiteResult, convergence_plot, error_time_plot, observed_order, pyplot,
                             save_figure, write_table)
-from ddg_shell.post.report import run_sections
+from ddg_shell.post.report import level_settings, run_sections
 
 VERTEX_LIMIT = 10_000  # the issue's mesh budget for the 1 % targets
 
@@ -241,7 +241,7 @@ def prestress_section(out: Path, level: Level) -> tuple[list[str], list[Check], 
     rows = cap_rows(level, sorted(set(level.depths) | {round(bracket.hi + d, 4) for d in FOLD_OFFSETS},
                                   reverse=True))
     bist = sorted([r for r in rows if r["bistable"]], key=lambda r: r["theta"])
-    deep, shallow = bist[-1], bist[0]
+    deep = bist[-1]
     theta_fold = fold_extrapolation(rows)
     near, deviation = fold_law_deviation(rows, theta_bisect)
     seconds = time.perf_counter() - t0
@@ -334,9 +334,7 @@ def pulse_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict
 
 def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     """Run the dynamics validation at ``level`` ("test", "quick" or "full") into ``out_dir/dynamics/``."""
-    if level not in LEVELS:
-        raise ValueError(f"unknown level {level!r}; use one of {', '.join(LEVELS)}")
-    lv = LEVELS[level]
+    lv = level_settings(LEVELS, level)
     sections = [(name, lambda out, section=section: section(out, lv)) for name, section in
                 (("plates", plate_section), ("prestress", prestress_section), ("pulse", pulse_section))]
     return run_sections("dynamics", "Dynamics (issue 22)", level, Path(out_dir) / "dynamics", sections)

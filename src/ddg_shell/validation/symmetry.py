@@ -24,7 +24,7 @@ import numpy as np
 
 from ddg_shell import problems as pb
 from ddg_shell.post import Check, Column, SuiteResult, convergence_plot, write_table
-from ddg_shell.post.report import run_sections
+from ddg_shell.post.report import level_settings, run_sections
 
 AGREEMENT = 1e-6  # relative difference of the symmetry model's deflection from the whole model's
 
@@ -183,8 +183,6 @@ def roof_section(out: Path, level: Level) -> tuple[list[str], list[Check], dict]
 
 def run(level: str = "quick", out_dir: Path = Path("reports")) -> SuiteResult:
     """Run the symmetry validation at ``level`` ("test", "quick" or "full") into ``out_dir/symmetry/``."""
-    if level not in LEVELS:
-        raise ValueError(f"unknown level {level!r}; use one of {', '.join(LEVELS)}")
-    lv = LEVELS[level]
+    lv = level_settings(LEVELS, level)
     return run_sections("symmetry", "Symmetry planes (issue 19.2)", level, Path(out_dir) / "symmetry",
                         [("pairs", lambda out: pairs_section(out, lv)), ("roof", lambda out: roof_section(out, lv))])
